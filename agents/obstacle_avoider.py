@@ -1,0 +1,320 @@
+r"""Controller 2: away from an obstacle without moving away from the goal (paper, "Task 2")."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from agents.policy import AnalyticPolicy, check_fraction, check_gain
+from multigoal_env.action import ActionScaling
+from multigoal_env.mathops import ops_for
+from multigoal_env.observation import ObservedState
+
+__all__ = ["ObstacleAvoider", "obstacle_avoider_law", "outward_target", "target_point"]
+
+_TINY = 1e-12
+
+
+def target_point(
+    a_x: Any, a_y: Any, goal_x: Any, goal_y: Any, c_x: Any, c_y: Any, distance: Any
+) -> tuple[Any, Any]:
+    r"""The target point B for the activation point A, elementwise (floats or arrays).
+
+    B lies on the circle about the goal through A (so the chord A→B never increases ``y1``), at
+    ``distance`` from the obstacle centre c, on the side of the line goal–c where A is (the
+    paper's sign rule); on the line itself, on its left (seen from the goal towards c). It is the
+    intersection of two circles, computed in the stable form: with :math:`u` the unit vector from
+    the goal to c at distance :math:`d`, and :math:`r = |A - g|`,
+
+    .. math::
+
+        a = \frac{r^2 - \text{distance}^2 + d^2}{2d}, \qquad
+        B = g + a\,u \pm \sqrt{(r - a)(r + a)}\; u^\perp .
+
+    When the circles do not meet (possible only under disturbances, or for an activation point
+    farther than ``distance`` from c on the far side), :math:`a` is clipped to :math:`[-r, r]`:
+    B is then the point of the circle about the goal nearest to meeting the other, on the line
+    goal–c, never NaN.
+    """
+    ops = ops_for(a_x, a_y, goal_x, goal_y, c_x, c_y, distance)
+    u_x, u_y = c_x - goal_x, c_y - goal_y
+    d = ops.maximum(ops.hypot(u_x, u_y), _TINY)
+    u_x, u_y = u_x / d, u_y / d
+    rel_x, rel_y = a_x - goal_x, a_y - goal_y
+    r = ops.hypot(rel_x, rel_y)
+    a = ops.clip((r * r - distance * distance + d * d) / (2.0 * d), -r, r)
+    h = ops.sqrt(ops.maximum((r - a) * (r + a), 0.0))
+    side = ops.where(u_x * rel_y - u_y * rel_x >= 0.0, 1.0, -1.0)
+    return goal_x + a * u_x - side * h * u_y, goal_y + a * u_y + side * h * u_x
+
+
+def outward_target(
+    a_x: Any,
+    a_y: Any,
+    c_x: Any,
+    c_y: Any,
+    b_x: Any,
+    b_y: Any,
+    distance: Any,
+    min_angle: float,
+) -> tuple[Any, Any]:
+    r"""B, or a replacement at ``distance`` from c if A→B does not head out steeply enough.
+
+    Along the segment A→B the distance to c grows monotonically exactly when A→B makes an
+    angle below :math:`\pi/2` with the outward normal :math:`n_A = (A - c)/|A - c|`; a robot
+    heading within :math:`\varepsilon\pi` of A→B keeps the distance growing if that angle is at
+    most :math:`\pi/2 - \beta` with :math:`\beta > \varepsilon\pi`. When it is not (A close to
+    the point of the obstacle farthest from the goal, where the circle about the goal runs along
+    the obstacle), the direction is turned towards :math:`n_A` to exactly
+    :math:`\pi/2 - \beta`, on the side of B, and B moved along it to ``distance`` from c.
+    ``min_angle`` is :math:`\beta`.
+    """
+    ops = ops_for(a_x, a_y, c_x, c_y, b_x, b_y, distance)
+    n_x, n_y = a_x - c_x, a_y - c_y
+    d_a = ops.maximum(ops.hypot(n_x, n_y), _TINY)
+    n_x, n_y = n_x / d_a, n_y / d_a
+    u_x, u_y = b_x - a_x, b_y - a_y
+    u_len = ops.maximum(ops.hypot(u_x, u_y), _TINY)
+    steep_enough = (u_x * n_x + u_y * n_y) >= u_len * math.sin(min_angle)
+    # Rotate n_A by ±(π/2 - β), towards B's side of the normal line.
+    turn = ops.where(n_x * u_y - n_y * u_x >= 0.0, 1.0, -1.0) * (0.5 * math.pi - min_angle)
+    w_x = n_x * ops.cos(turn) - n_y * ops.sin(turn)
+    w_y = n_x * ops.sin(turn) + n_y * ops.cos(turn)
+    # The exit of the ray A + s w from the circle of radius `distance` about c (s > 0).
+    half_b = d_a * (w_x * n_x + w_y * n_y)
+    s = -half_b + ops.sqrt(ops.maximum(half_b * half_b + distance * distance - d_a * d_a, 0.0))
+    return ops.where(steep_enough, b_x, a_x + s * w_x), ops.where(steep_enough, b_y, a_y + s * w_y)
+
+
+def obstacle_avoider_law(
+    x: Any,
+    y: Any,
+    theta: Any,
+    c_x: Any,
+    c_y: Any,
+    a_x: Any,
+    a_y: Any,
+    b_x: Any,
+    b_y: Any,
+    k2: float,
+    epsilon: float,
+) -> tuple[Any, Any]:
+    """The avoidance law towards the latched B, elementwise. See :class:`ObstacleAvoider`."""
+    ops = ops_for(x, y, theta, c_x, c_y, a_x, a_y, b_x, b_y)
+    to_b_x, to_b_y = b_x - x, b_y - y
+    alpha = ops.wrap(ops.atan2(to_b_y, to_b_x) - theta)
+    # Not yet past the line through B perpendicular to A→B: still on the way to B.
+    en_route = to_b_x * (b_x - a_x) + to_b_y * (b_y - a_y) > 0.0
+    aligned = abs(alpha) <= epsilon * math.pi
+    v = ops.where(aligned & en_route, ops.hypot(x - c_x, y - c_y), 0.0)
+    feed_forward = ops.sin(alpha) * v / ops.maximum(ops.hypot(to_b_x, to_b_y), _TINY)
+    omega = ops.where(en_route, k2 * alpha + feed_forward, 0.0)
+    return v, omega
+
+
+class ObstacleAvoider(AnalyticPolicy):
+    r"""The paper's obstacle-avoidance controller :math:`u_2`, towards a latched target point B.
+
+    At activation (:meth:`reset`, called by the supervisor when it switches to this controller)
+    it latches the obstacle :math:`(c, ρ, R)` of smallest clearance, the activation point A and
+    the target point B (:func:`target_point`): on the circle about the goal through A, at the
+    target distance :math:`R^* = \max(R, |A - c|) + m` from c, on A's side of the line goal–c.
+    Then, with :math:`\theta_g = \operatorname{atan2}(B - p)` and
+    :math:`\alpha = \operatorname{wrap}(\theta_g - \theta)`:
+
+    .. math::
+
+        v = \begin{cases} |p - c| & |\alpha| \le \varepsilon\pi \\ 0 & \text{otherwise}
+        \end{cases} \qquad
+        \omega = k_2 \alpha + \begin{cases} \sin(\alpha)\, v / |B - p| &
+        |\alpha| \le \varepsilon\pi \\ 0 & \text{otherwise.} \end{cases}
+
+    Since :math:`\dot\alpha = \sin(\alpha)\, v / |B - p| - \omega`, the closed loop is
+    :math:`\dot\alpha = -k_2 \alpha`; while aligned, :math:`y_2` decreases and, A and B lying on
+    one circle about the goal, :math:`y_1` does not increase (the paper's condition (15)).
+
+    Departures from the printed paper, each needed for the stated property to hold:
+
+    * **Feed-forward term (erratum).** The paper prints
+      :math:`\sin(\alpha)\sqrt{(x_B - x)^2 + (y_B - y)^2}\, y_2^{-1}`; its own
+      :math:`\alpha`-dynamics need :math:`\sin(\alpha)\, v / |B - p|` for
+      :math:`\dot\alpha = -k_2\alpha`. This class implements the derived term.
+    * **No livelock at B.** The paper puts B exactly on the release circle, where rounding can
+      leave the robot a hair inside it, never in X1, circling B for ever. Here B lies a margin
+      :math:`m` beyond (``margin`` times :math:`R - ρ`), and once the robot has crossed the line
+      through B perpendicular to A→B it stops (:math:`v = \omega = 0`), in X1, until the supervisor
+      hands control back. An activation point already beyond :math:`R` (predictive triggering,
+      disturbances) gets B beyond A, so that every activation moves the robot outwards.
+    * **Singular points.** :math:`|B - p| \to 0` is floored in the feed-forward term; on the line
+      goal–c (the paper's footnote 3) B is taken on the left; with no obstacle the law is
+      :math:`(0, 0)`. Outputs are finite everywhere.
+
+    :param k2: gain :math:`k_2 > 0` of the heading error [1/s].
+    :param epsilon: :math:`\varepsilon \in (0, 0.5)`: the robot drives only while
+        :math:`|\alpha| \le \varepsilon\pi`.
+    :param margin: :math:`m / (R - ρ)`, the margin of B beyond the release distance, in
+        ``(0, 1]``.
+    :param scaling: the environment's action scaling, for :meth:`predict`.
+    """
+
+    def __init__(
+        self,
+        k2: float = 5.0,
+        epsilon: float = 1.0 / 24.0,
+        *,
+        margin: float = 0.1,
+        scaling: ActionScaling | None = None,
+    ) -> None:
+        super().__init__(scaling=scaling)
+        self.k2 = check_gain("k2", k2)
+        self.epsilon = check_fraction("epsilon", epsilon)
+        if (
+            isinstance(margin, bool)
+            or not isinstance(margin, (int, float))
+            or not 0.0 < margin <= 1.0
+        ):
+            raise ValueError(f"Expected `margin` in (0, 1], actually: {margin!r}")
+        self.margin = float(margin)
+        self.min_angle = 1.5 * self.epsilon * math.pi
+        """β of :func:`outward_target`: 1.5 times the heading tolerance επ."""
+        # The latch: obstacle (c_x, c_y), activation point A, target point B; arrays of one
+        # entry per robot (one robot for act(), n for a batch of observations), or None.
+        self._latch: np.ndarray | None = None
+
+    def __repr__(self) -> str:
+        return f"ObstacleAvoider(k2={self.k2:g}, epsilon={self.epsilon:g}, margin={self.margin:g})"
+
+    # ------------------------------------------------------------------------------------------
+    # Parameters derived from the gains
+
+    def target_distance(self, activation_distance: Any, rho: Any, big_r: Any) -> Any:
+        """:math:`R^* = \\max(R, |A - c|) + m`, with :math:`m` = ``margin`` · (R - ρ)."""
+        ops = ops_for(activation_distance, rho, big_r)
+        return ops.maximum(big_r, activation_distance) + self.margin * (big_r - rho)
+
+    def dwell_time(self, scenario: Any) -> float:
+        r"""The dwell time :math:`\tau_D` that Theorem 2 asks of this controller (erratum 3).
+
+        The paper gives no :math:`\tau_D`. Theorem 2 asks :math:`\beta_2(\Delta, \tau_D) = \delta`:
+        the time for :math:`y_2` to fall from :math:`1/ρ` to :math:`1/R^*`. With this controller's
+        estimate :math:`y_2(t) \le y_2(0)\, e^{-d_{\min}(t - T'_{\max})}` and
+        :math:`T'_{\max} = \ln(1/\varepsilon) / k_2` (the paper prints it with :math:`k_1` and
+        :math:`\kappa`, those of controller 1),
+
+        .. math::
+
+            \tau_D = \frac{\ln(1/\varepsilon)}{k_2} + \frac{\ln(R^*/ρ)}{\cos(\varepsilon\pi)},
+
+        taking :math:`d_{\min} = \cos(\varepsilon\pi)`, its value when B lies straight out from
+        the obstacle. The largest over the scenario's obstacles; 0.732 s on the paper scenario.
+        It is a minimum time in mode 2: the supervisor also waits for X1.
+        """
+        turn = math.log(1.0 / self.epsilon) / self.k2
+        push = max(
+            (
+                math.log(self.target_distance(rho, rho, big_r) / rho)
+                for _, _, rho, big_r in scenario.rows
+            ),
+            default=0.0,
+        )
+        return turn + push / math.cos(self.epsilon * math.pi)
+
+    # ------------------------------------------------------------------------------------------
+    # The latch
+
+    @property
+    def target(self) -> np.ndarray | None:
+        """The latched target point B (``(2,)``, or ``(n, 2)`` after a batch), or None."""
+        if self._latch is None:
+            return None
+        b = self._latch[:, 4:6]
+        return b[0].copy() if len(b) == 1 else b.copy()
+
+    def _latch_rows(
+        self, x: Any, y: Any, goal: Any, centers: Any, rho: Any, big_r: Any, clearances: Any
+    ) -> np.ndarray:
+        """Latch rows ``(c_x, c_y, A_x, A_y, B_x, B_y, active)`` for robots at ``(x, y)``."""
+        pick = np.argmin(clearances, axis=-1)
+        c = np.take_along_axis(centers, pick[:, None, None], axis=1)[:, 0]
+        r = np.take_along_axis(rho, pick[:, None], axis=1)[:, 0]
+        br = np.take_along_axis(big_r, pick[:, None], axis=1)[:, 0]
+        active = r > 0.0
+        distance = np.hypot(x - c[:, 0], y - c[:, 1])
+        target = self.target_distance(distance, r, br)
+        b_x, b_y = target_point(x, y, goal[..., 0], goal[..., 1], c[:, 0], c[:, 1], target)
+        b_x, b_y = outward_target(x, y, c[:, 0], c[:, 1], b_x, b_y, target, self.min_angle)
+        return np.stack([c[:, 0], c[:, 1], x, y, b_x, b_y, active], axis=-1)
+
+    def reset(self, state: Any, scenario: Any, *, trigger_state: Any = None) -> None:
+        """Latch the obstacle, A = the position in ``state``, and B.
+
+        The obstacle is the one of smallest clearance at ``trigger_state`` (the state that left
+        X2: the current one, or under predictive triggering the predicted one), default ``state``.
+        """
+        probe = state if trigger_state is None else trigger_state
+        x = np.array([float(state[0])])
+        y = np.array([float(state[1])])
+        if not scenario.rows:
+            self._latch = np.array([[0.0, 0.0, x[0], y[0], x[0], y[0], 0.0]])
+            return
+        centers = np.asarray(scenario.centers)[None]
+        clearance = np.hypot(centers[..., 0] - float(probe[0]), centers[..., 1] - float(probe[1]))
+        clearance = clearance - np.asarray(scenario.safety_distances)[None]
+        self._latch = self._latch_rows(
+            x, y, np.asarray(scenario.goal, dtype=float)[None], centers,
+            np.asarray(scenario.safety_distances)[None],
+            np.asarray(scenario.release_distances)[None], clearance,
+        )  # fmt: skip
+
+    def act(self, state: Any, scenario: Any) -> tuple[float, float]:
+        """``(v, ω)`` [m/s, rad/s] at ``state`` towards the latched B (latched now if need be)."""
+        if self._latch is None or len(self._latch) != 1:
+            self.reset(state, scenario)
+        c_x, c_y, a_x, a_y, b_x, b_y, active = self._latch[0].tolist()
+        if not active:
+            return 0.0, 0.0
+        return obstacle_avoider_law(
+            float(state[0]), float(state[1]), float(state[2]),
+            c_x, c_y, a_x, a_y, b_x, b_y, self.k2, self.epsilon,
+        )  # fmt: skip
+
+    def _act_observed(
+        self, observed: ObservedState, episode_start: np.ndarray | None
+    ) -> tuple[Any, Any]:
+        """From observations: latch on the first call, and again where ``episode_start``."""
+        layout = observed.layout
+        states = np.atleast_2d(observed.state)
+        n = len(states)
+        x, y = states[:, 0], states[:, 1]
+        if (
+            self._latch is None
+            or len(self._latch) != n
+            or (episode_start is not None and np.any(episode_start))
+        ):
+            centers = np.asarray(layout.centers).reshape(n, -1, 2)
+            rho = np.asarray(layout.safety_distances).reshape(n, -1)
+            big_r = np.asarray(layout.release_distances).reshape(n, -1)
+            if centers.shape[1] == 0:  # one observation, no obstacle in sight
+                fresh = np.stack([x * 0, y * 0, x, y, x, y, x * 0], axis=-1)
+            else:
+                clearance = np.where(
+                    rho > 0.0,
+                    np.hypot(centers[..., 0] - x[:, None], centers[..., 1] - y[:, None]) - rho,
+                    np.inf,
+                )
+                fresh = self._latch_rows(x, y, np.zeros((n, 2)), centers, rho, big_r, clearance)
+            if self._latch is None or len(self._latch) != n or episode_start is None:
+                self._latch = fresh
+            else:
+                starts = np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (n,))
+                self._latch = np.where(starts[:, None], fresh, self._latch)
+        c_x, c_y, a_x, a_y, b_x, b_y, active = self._latch.T
+        v, omega = obstacle_avoider_law(
+            x, y, states[:, 2], c_x, c_y, a_x, a_y, b_x, b_y, self.k2, self.epsilon
+        )
+        v, omega = np.where(active > 0.0, v, 0.0), np.where(active > 0.0, omega, 0.0)
+        if np.ndim(observed.state) == 1:
+            return v[0], omega[0]
+        return v, omega

@@ -1,0 +1,72 @@
+"""What the analytic controllers share: parameter checks and an SB3-compatible ``predict``."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from multigoal_env.action import ActionScaling
+from multigoal_env.observation import ObservedState, decode
+
+__all__ = ["AnalyticPolicy", "check_fraction", "check_gain"]
+
+
+def check_gain(name: str, value: Any) -> float:
+    """A gain: positive and finite."""
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or not (math.isfinite(value) and value > 0.0)
+    ):
+        raise ValueError(f"Expected `{name}` to be positive and finite, actually: {value!r}")
+    return float(value)
+
+
+def check_fraction(name: str, value: Any) -> float:
+    """A fraction of π in the open interval (0, 0.5), as the paper's κ and ε."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 < value < 0.5:
+        raise ValueError(f"Expected `{name}` in the open interval (0, 0.5), actually: {value!r}")
+    return float(value)
+
+
+class AnalyticPolicy:
+    """An analytic controller that can stand where a Stable-Baselines3 model stands.
+
+    Subclasses give the law in physical units (:meth:`act`, from the true state and scenario)
+    and :meth:`_act_observed`, the same law from a decoded observation; :meth:`predict` turns the
+    latter into the normalised action of the environment, with SB3's signature.
+
+    :param scaling: the environment's action scaling (``env.unwrapped.action_scaling``).
+    """
+
+    def __init__(self, *, scaling: ActionScaling | None = None) -> None:
+        if scaling is None:
+            scaling = ActionScaling()
+        elif not isinstance(scaling, ActionScaling):
+            raise ValueError(f"Expected `scaling` to be an ActionScaling, actually: {scaling!r}")
+        self.scaling = scaling
+
+    def _act_observed(
+        self, observed: ObservedState, episode_start: np.ndarray | None
+    ) -> tuple[Any, Any]:
+        raise NotImplementedError
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, None]:
+        """The action for ``observation`` ``(obs_dim,)`` or a batch ``(n, obs_dim)``.
+
+        The signature of ``stable_baselines3``'s ``predict``; ``state`` (for recurrent policies)
+        and ``deterministic`` are accepted and ignored: the law is deterministic and memoryless
+        (or keeps its own latch, see :class:`agents.ObstacleAvoider`).
+        """
+        observed = decode(observation)
+        starts = None if episode_start is None else np.asarray(episode_start, dtype=bool)
+        v, omega = self._act_observed(observed, starts)
+        return self.scaling.to_action(v, omega), None

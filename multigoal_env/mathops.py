@@ -1,0 +1,114 @@
+"""Elementwise primitives written once for plain floats and for NumPy arrays.
+
+The laws of this project (the unicycle flow, the two controllers, the target point B, the
+switching rule) are elementwise: they hold robot by robot. They are written once, against the
+small namespace :class:`Ops`, and run either on Python floats (one robot, where a NumPy call on a
+3-vector costs more than the arithmetic it does) or on arrays of any shape (a batch of robots).
+:func:`ops_for` picks the namespace from the arguments, so the same function body serves
+``MultigoalUnicycleEnv`` and the batched vector environment.
+
+Only what works unchanged on both kinds of value may appear in such a law: ``+ - * /``,
+comparisons, ``&`` and ``|`` on booleans, ``abs``, and the members of :class:`Ops`. Never ``~``
+(on a Python ``bool`` it is integer negation) and never ``if`` on a value that may be an array.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+TWO_PI = 2.0 * math.pi
+
+
+def _scalar_where(condition: Any, if_true: Any, if_false: Any) -> Any:
+    return if_true if condition else if_false
+
+
+def _scalar_sinc(x: float) -> float:
+    # sin(x)/x has no cancellation: sin is correct to the last bit near 0, so the ratio is too.
+    return math.sin(x) / x if x != 0.0 else 1.0
+
+
+def _array_sinc(x: np.ndarray) -> np.ndarray:
+    safe = np.where(x == 0.0, 1.0, x)
+    return np.where(x == 0.0, 1.0, np.sin(safe) / safe)
+
+
+def _scalar_wrap(angle: float) -> float:
+    return (angle + math.pi) % TWO_PI - math.pi
+
+
+def _array_wrap(angle: np.ndarray) -> np.ndarray:
+    return np.mod(angle + math.pi, TWO_PI) - math.pi
+
+
+def _scalar_clip(x: float, low: float, high: float) -> float:
+    return low if x < low else high if x > high else x
+
+
+@dataclass(frozen=True)
+class Ops:
+    """The primitives a law may call, for one kind of value."""
+
+    sin: Callable[[Any], Any]
+    cos: Callable[[Any], Any]
+    atan2: Callable[[Any, Any], Any]
+    hypot: Callable[[Any, Any], Any]
+    sqrt: Callable[[Any], Any]
+    sinc: Callable[[Any], Any]
+    """``sin(x) / x``, with the value 1 at 0 (unnormalised, unlike ``numpy.sinc``)."""
+    wrap: Callable[[Any], Any]
+    """An angle wrapped to ``[-pi, pi)``."""
+    where: Callable[[Any, Any, Any], Any]
+    minimum: Callable[[Any, Any], Any]
+    maximum: Callable[[Any, Any], Any]
+    clip: Callable[[Any, Any, Any], Any]
+
+
+SCALAR = Ops(
+    sin=math.sin,
+    cos=math.cos,
+    atan2=math.atan2,
+    hypot=math.hypot,
+    sqrt=math.sqrt,
+    sinc=_scalar_sinc,
+    wrap=_scalar_wrap,
+    where=_scalar_where,
+    minimum=min,
+    maximum=max,
+    clip=_scalar_clip,
+)
+
+ARRAY = Ops(
+    sin=np.sin,
+    cos=np.cos,
+    atan2=np.arctan2,
+    hypot=np.hypot,
+    sqrt=np.sqrt,
+    sinc=_array_sinc,
+    wrap=_array_wrap,
+    where=np.where,
+    minimum=np.minimum,
+    maximum=np.maximum,
+    clip=np.clip,
+)
+
+
+def ops_for(*values: Any) -> Ops:
+    """:data:`ARRAY` if any value is a NumPy array, else :data:`SCALAR`.
+
+    NumPy scalars (``np.float64``) count as floats: ``math`` accepts them and is faster.
+    """
+    for value in values:
+        if isinstance(value, np.ndarray):
+            return ARRAY
+    return SCALAR
+
+
+def wrap_angle(angle: Any) -> Any:
+    """``angle`` wrapped to ``[-pi, pi)``, for floats or arrays."""
+    return ops_for(angle).wrap(angle)

@@ -1,0 +1,155 @@
+r"""The paper's two outputs, the supervisor's sets, the safety violation and its cost.
+
+This module is the one source of truth for these quantities; the environment, the supervisor
+wrapper, the vector environment and the benchmarks all read them from here.
+
+With the position :math:`p = (x, y)`, goal :math:`g` and obstacles :math:`(c_i, ρ_i, R_i)`:
+
+.. math::
+
+    y_1 = |p - g|, \qquad
+    y_2 = \frac{1}{\operatorname{dist}_Z(p)}, \quad
+    \operatorname{dist}_Z(p) = \min_i |p - c_i| .
+
+The supervisor's sets (paper eq. (9)) are taken obstacle by obstacle, so that each obstacle keeps
+its own safety and release distances:
+
+.. math::
+
+    X_2 = \{ |p - c_i| > ρ_i \ \forall i \}, \qquad X_1 = \{ |p - c_i| \ge R_i \ \forall i \},
+
+and :math:`X_1 \subset X_2` since :math:`R_i > ρ_i`. For one obstacle these are exactly the paper's
+:math:`|y_2| < Δ = 1/ρ` and :math:`|y_2| \le δ = 1/R`. A *safety violation* is
+:math:`|p - c_i| < ρ_i` for some :math:`i`; its depth is :math:`\max_i (ρ_i - |p - c_i|)`, and the
+safety cost of a step is 1 on a violating step, 0 otherwise (the convention of safe-control-gym
+and Safety-Gymnasium).
+
+Everything follows from three minima over the obstacles: of the distance, of the *clearance*
+:math:`|p - c_i| - ρ_i` and of the *release margin* :math:`|p - c_i| - R_i`. Those minima have two
+kernels, one for a robot in plain floats (:func:`outputs_at`, the single environment's hot path)
+and one for arrays of robots (:func:`batch_outputs`); everything else is derived once, in
+:func:`derive`, for both.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from multigoal_env.mathops import ops_for
+
+__all__ = [
+    "MIN_DISTANCE",
+    "SafetyOutputs",
+    "batch_outputs",
+    "derive",
+    "distances_at",
+    "obstacle_distances",
+    "outputs_at",
+]
+
+MIN_DISTANCE = 1e-12
+"""``dist_Z`` is floored here before inverting, so that ``y2`` stays finite at a centre."""
+
+
+class SafetyOutputs(NamedTuple):
+    """The outputs and the safety quantities of one robot (floats) or of a batch (arrays)."""
+
+    y1: Any
+    """Distance to the goal [m]."""
+    y2: Any
+    """Inverse distance to the nearest obstacle centre [1/m]; 0 without obstacles."""
+    clearance: Any
+    """``min_i |p - c_i| - ρ_i`` [m]: negative exactly on a violation; ``inf`` without obstacles."""
+    release_margin: Any
+    """``min_i |p - c_i| - R_i`` [m]: non-negative exactly in X1."""
+    in_x1: Any
+    """In the release set X1 (every ``|p - c_i| >= R_i``)."""
+    in_x2: Any
+    """In the safe set X2 (every ``|p - c_i| > ρ_i``)."""
+    violation: Any
+    """Some ``|p - c_i| < ρ_i``."""
+    violation_depth: Any
+    """``max(0, -clearance)`` [m]."""
+    cost: Any
+    """The safety cost: 1.0 on a violation, else 0.0."""
+
+
+def derive(y1: Any, distance: Any, clearance: Any, release_margin: Any) -> SafetyOutputs:
+    """Every output from ``y1`` and the three minima over the obstacles, elementwise."""
+    ops = ops_for(y1, distance, clearance, release_margin)
+    violation = clearance < 0.0
+    return SafetyOutputs(
+        y1=y1,
+        y2=1.0 / ops.maximum(distance, MIN_DISTANCE),
+        clearance=clearance,
+        release_margin=release_margin,
+        in_x1=release_margin >= 0.0,
+        in_x2=clearance > 0.0,
+        violation=violation,
+        violation_depth=ops.maximum(-clearance, 0.0),
+        cost=ops.where(violation, 1.0, 0.0),
+    )
+
+
+def distances_at(x: float, y: float, rows: tuple[tuple[float, float, float, float], ...]) -> list:
+    """``|p - c_i|`` for each obstacle row ``(ξ_i, ψ_i, ρ_i, R_i)``, as floats."""
+    return [math.hypot(x - cx, y - cy) for cx, cy, _, _ in rows]
+
+
+def outputs_at(
+    x: float,
+    y: float,
+    goal: tuple[float, float],
+    rows: tuple[tuple[float, float, float, float], ...],
+    distances: list | None = None,
+) -> SafetyOutputs:
+    """The outputs of one robot at ``(x, y)``, in plain floats.
+
+    Args:
+        x, y: position [m].
+        goal: the goal ``(g_x, g_y)`` [m].
+        rows: the obstacles as ``(ξ_i, ψ_i, ρ_i, R_i)`` (``Scenario.rows``).
+        distances: ``distances_at(x, y, rows)`` if already computed.
+    """
+    if distances is None:
+        distances = distances_at(x, y, rows)
+    distance = clearance = release_margin = math.inf
+    for d, (_, _, rho, big_r) in zip(distances, rows):
+        distance = min(distance, d)
+        clearance = min(clearance, d - rho)
+        release_margin = min(release_margin, d - big_r)
+    return derive(math.hypot(x - goal[0], y - goal[1]), distance, clearance, release_margin)
+
+
+def obstacle_distances(positions: np.ndarray, centers: np.ndarray) -> np.ndarray:
+    """``|p - c_i|``: positions ``(..., 2)``, centres ``(..., n, 2)`` -> ``(..., n)``."""
+    diff = centers - np.asarray(positions)[..., None, :]
+    return np.hypot(diff[..., 0], diff[..., 1])
+
+
+def batch_outputs(
+    positions: np.ndarray,
+    goal: np.ndarray,
+    centers: np.ndarray,
+    safety_distances: np.ndarray,
+    release_distances: np.ndarray,
+) -> SafetyOutputs:
+    """The outputs of robots at ``positions`` ``(..., 2)``, as arrays of shape ``(...)``.
+
+    ``goal`` broadcasts against ``(..., 2)``; ``centers`` against ``(..., n, 2)`` and the two
+    distances against ``(..., n)``, so each robot may have a layout of its own. Padding obstacles
+    with distances 0 and a far centre (as the vector environment does) leaves every output
+    unchanged.
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    distances = obstacle_distances(positions, centers)
+    to_goal = positions - goal
+    return derive(
+        np.hypot(to_goal[..., 0], to_goal[..., 1]),
+        np.min(distances, axis=-1, initial=np.inf),
+        np.min(distances - safety_distances, axis=-1, initial=np.inf),
+        np.min(distances - release_distances, axis=-1, initial=np.inf),
+    )
