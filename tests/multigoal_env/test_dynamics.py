@@ -65,7 +65,7 @@ def test_flow_is_accurate_as_turn_vanishes(theta, v, omega_dt):
     x, y, _ = flow(0.0, 0.0, theta, v, phi / dt, dt)
     ex = v * dt * (math.cos(theta) - math.sin(theta) * phi / 2 - math.cos(theta) * phi**2 / 6)
     ey = v * dt * (math.sin(theta) + math.cos(theta) * phi / 2 - math.sin(theta) * phi**2 / 6)
-    tolerance = 1e-14 * abs(v) * dt
+    tolerance = max(1e-14 * abs(v) * dt, 1e-300)
     assert abs(x - ex) <= tolerance
     assert abs(y - ey) <= tolerance
 
