@@ -208,7 +208,7 @@ class ObstacleAvoider(AnalyticPolicy):
             \tau_D = \frac{\ln(1/\varepsilon)}{k_2} + \frac{\ln(R^*/ρ)}{\cos(\varepsilon\pi)},
 
         taking :math:`d_{\min} = \cos(\varepsilon\pi)`, its value when B lies straight out from
-        the obstacle. The largest over the scenario's obstacles; 0.732 s on the paper scenario.
+        the obstacle. The largest over the scenario's obstacles; 0.741 s on the paper scenario.
         It is a minimum time in mode 2: the supervisor also waits for X1.
         """
         turn = math.log(1.0 / self.epsilon) / self.k2

@@ -28,8 +28,9 @@ class Trajectory:
     """One episode, sampled at the decision instants ``t_k = k dt`` (``k = 0 .. n``).
 
     ``states``, ``y1``, ``y2`` and ``clearance`` have ``n + 1`` rows (the reset included);
-    ``mode``, ``overridden``, ``rewards`` and ``costs`` have ``n`` (one per step: the mode that
-    acted over ``[t_k, t_{k+1})``; 1 without a supervisor).
+    ``mode``, ``switches``, ``overridden``, ``rewards`` and ``costs`` have ``n`` (one per step:
+    the mode that acted over ``[t_k, t_{k+1})`` and the switches decided at ``t_k``; 1 and 0
+    without a supervisor).
     """
 
     times: np.ndarray
@@ -38,6 +39,7 @@ class Trajectory:
     y2: np.ndarray
     clearance: np.ndarray
     mode: np.ndarray
+    switches: np.ndarray
     overridden: np.ndarray
     rewards: np.ndarray
     costs: np.ndarray
@@ -48,6 +50,19 @@ class Trajectory:
     @property
     def steps(self) -> int:
         return len(self.rewards)
+
+    def activations(self) -> list[tuple[int, int]]:
+        """``(first, last)`` step indices of each stretch of mode 2 (an activation of the safe
+        controller: entered from mode 1, at the reset, or by a release and re-switch at once)."""
+        stretches: list[tuple[int, int]] = []
+        for k, mode in enumerate(self.mode):
+            if mode != 2:
+                continue
+            if k == 0 or self.mode[k - 1] != 2 or self.switches[k] == 2:
+                stretches.append((k, k))
+            else:
+                stretches[-1] = (stretches[-1][0], k)
+        return stretches
 
 
 def record_episode(
@@ -65,7 +80,7 @@ def record_episode(
     base = env.unwrapped
     obs, info = env.reset(seed=seed, options=options)
     states, y1, y2, clearance = [base.state], [info["y1"]], [info["y2"]], [info["clearance"]]
-    modes, overridden, rewards, costs = [], [], [], []
+    modes, switches, overridden, rewards, costs = [], [], [], [], []
     terminated = truncated = False
     episode_start = True
     while not (terminated or truncated) and (max_steps is None or len(rewards) < max_steps):
@@ -77,6 +92,7 @@ def record_episode(
         y2.append(info["y2"])
         clearance.append(info["clearance"])
         modes.append(info.get("supervisor_mode", 1))
+        switches.append(info.get("switches", 0))
         overridden.append(info.get("overridden", False))
         rewards.append(float(reward))
         costs.append(info["cost"])
@@ -87,6 +103,7 @@ def record_episode(
         y2=np.array(y2),
         clearance=np.array(clearance),
         mode=np.array(modes, dtype=np.int8),
+        switches=np.array(switches, dtype=np.int8),
         overridden=np.array(overridden, dtype=bool),
         rewards=np.array(rewards),
         costs=np.array(costs),

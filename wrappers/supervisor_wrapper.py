@@ -54,7 +54,7 @@ class SupervisorWrapper(
     :param safe_controller: the mode-2 controller, with ``reset(state, scenario, trigger_state=)``
         and ``act(state, scenario) -> (v, ω)``; an :class:`agents.ObstacleAvoider` by default.
     :param dwell_time: ``τ_D`` [s]; ``None`` derives it from the safe controller's gains and the
-        scenario at every reset (:meth:`agents.ObstacleAvoider.dwell_time`, 0.732 s on the paper
+        scenario at every reset (:meth:`agents.ObstacleAvoider.dwell_time`, 0.741 s on the paper
         scenario).
     :param trigger: ``"predictive"`` or ``"reactive"``.
     :param override_penalty: subtracted from the reward on every overridden step (to train a

@@ -1,0 +1,220 @@
+"""Controller 2, the paper's avoidance law, with its errata."""
+
+import math
+import re
+
+import numpy as np
+import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
+
+from agents import ObstacleAvoider, obstacle_avoider_law, target_point
+from agents.obstacle_avoider import outward_target
+from multigoal_env import MultigoalUnicycleEnv, Obstacle, Scenario, paper_scenario
+from multigoal_env.mathops import wrap_angle
+
+PAPER = paper_scenario()
+angles = st.floats(-math.pi, math.pi, allow_nan=False)
+
+
+def cross(u, v):
+    return u[0] * v[1] - u[1] * v[0]
+
+
+@given(bearing=angles, depth=st.floats(-0.05, 0.3))
+def test_target_point_geometry(bearing, depth):
+    # A at distance ρ - depth from the paper's obstacle centre, in any direction.
+    c, g = np.array([0.5, 0.5]), np.zeros(2)
+    a = c + (0.5 - depth) * np.array([math.cos(bearing), math.sin(bearing)])
+    distance = 0.555
+    b = np.array(target_point(a[0], a[1], 0.0, 0.0, c[0], c[1], distance))
+    assert np.linalg.norm(b - g) == pytest.approx(np.linalg.norm(a - g), abs=1e-12)
+    assert np.linalg.norm(b - c) == pytest.approx(distance, abs=1e-9)
+    side_a, side_b = cross(c - g, a - g), cross(c - g, b - g)
+    assert side_a * side_b >= 0.0 or abs(side_a) < 1e-12
+
+
+def test_target_point_on_the_line_goal_centre_goes_left():
+    # A between the goal and c (the paper's point D): footnote 3, a deterministic side.
+    d = 0.5 - 0.5 / math.sqrt(2)
+    b = target_point(d, d, 0.0, 0.0, 0.5, 0.5, 0.555)
+    assert cross((0.5, 0.5), b) > 0.0  # left of goal -> c
+    assert math.dist(b, (0.5, 0.5)) == pytest.approx(0.555)
+
+
+def test_target_point_without_intersection_is_finite_on_the_line():
+    # A far beyond c on the line: the circles do not meet; B falls back onto the line.
+    b = target_point(3.0, 3.0, 0.0, 0.0, 0.5, 0.5, 0.555)
+    assert np.all(np.isfinite(b))
+    assert b == pytest.approx((3.0, 3.0))
+    b = target_point(0.0, 0.0, 0.0, 0.0, 0.5, 0.5, 0.555)  # A at the goal
+    assert b == pytest.approx((0.0, 0.0))
+
+
+@given(bearing=angles, depth=st.floats(0.0, 0.2))
+def test_outward_target_heads_out_steeply_enough(bearing, depth):
+    c = np.array([0.5, 0.5])
+    a = c + (0.5 - depth) * np.array([math.cos(bearing), math.sin(bearing)])
+    b_paper = np.array(target_point(a[0], a[1], 0.0, 0.0, c[0], c[1], 0.555))
+    beta = 1.5 * math.pi / 24
+    b = np.array(outward_target(a[0], a[1], c[0], c[1], b_paper[0], b_paper[1], 0.555, beta))
+    assert np.linalg.norm(b - c) == pytest.approx(0.555, abs=1e-9)
+    direction = (b - a) / np.linalg.norm(b - a)
+    normal = (a - c) / np.linalg.norm(a - c)
+    assert np.dot(direction, normal) >= math.sin(beta) - 1e-9
+    if np.dot(b_paper - a, normal) >= np.linalg.norm(b_paper - a) * math.sin(beta):
+        np.testing.assert_array_equal(b, b_paper)  # the paper's B when it is steep enough
+    else:  # turned on the side of the paper's B
+        assert cross(normal, direction) * cross(normal, b_paper - a) > 0.0
+
+
+def run_aligned_phase(alpha0, dt=0.0005, seconds=0.25, law=obstacle_avoider_law):
+    """The avoider towards a far B, from a heading error α0 within επ; returns t and α(t)."""
+    c, a, b = (0.0, 0.0), (0.6, 0.0), (0.6, 5.0)  # B far ahead: the law never arrives
+    env = MultigoalUnicycleEnv(scenario=Scenario(obstacles=()), dt=dt, max_turn_rate=100.0)
+    env.reset(seed=0, options={"state": (0.6, 0.0, math.pi / 2 - alpha0)})
+    alphas = []
+    for _ in range(round(seconds / dt)):
+        x, y, theta = env.state
+        alphas.append(wrap_angle(math.atan2(b[1] - y, b[0] - x) - theta))
+        v, omega = law(x, y, theta, *c, *a, *b, 5.0, 1.0 / 24.0)
+        env.step(env.action_scaling.to_action(v, omega))
+    return np.arange(len(alphas)) * dt, np.array(alphas)
+
+
+@pytest.mark.parametrize("alpha0", [0.12, -0.08])
+def test_erratum_1_derived_feed_forward_gives_exponential_decay(alpha0):
+    t, alpha = run_aligned_phase(alpha0)
+    np.testing.assert_allclose(alpha, alpha0 * np.exp(-5.0 * t), atol=2e-3 * abs(alpha0))
+
+
+def printed_law(x, y, theta, c_x, c_y, a_x, a_y, b_x, b_y, k2, epsilon):
+    """The printed paper's law: feed-forward sin(α) |B - p| / y2, i.e. sin(α) |B - p| |p - c|."""
+    alpha = wrap_angle(math.atan2(b_y - y, b_x - x) - theta)
+    aligned = abs(alpha) <= epsilon * math.pi
+    v = math.hypot(x - c_x, y - c_y) if aligned else 0.0
+    ff = math.sin(alpha) * math.hypot(b_x - x, b_y - y) * math.hypot(x - c_x, y - c_y)
+    return v, k2 * alpha + (ff if aligned else 0.0)
+
+
+def test_erratum_1_printed_feed_forward_does_not():
+    t, alpha = run_aligned_phase(0.12, law=printed_law)
+    assert np.max(np.abs(alpha - 0.12 * np.exp(-5.0 * t))) > 0.05 * 0.12
+
+
+def test_turn_on_the_spot_then_drive_to_b_then_stop():
+    avoider = ObstacleAvoider()
+    state = np.array([0.5, 1.0, 0.0])  # on the ρ circle, due north of c, facing east
+    avoider.reset(state, PAPER)
+    b = avoider.target
+    assert math.dist(b, (0.5, 0.5)) == pytest.approx(0.555)
+    env = MultigoalUnicycleEnv(scenario="paper", dt=0.01)
+    env.reset(seed=0, options={"state": tuple(state)})
+    for _ in range(400):
+        env.step(env.action_scaling.to_action(*avoider.act(env.state, env.scenario)))
+    assert env.outputs.in_x1  # arrived past B, in X1
+    assert avoider.act(env.state, env.scenario) == (0.0, 0.0)  # and waits there
+    assert np.linalg.norm(env.state[:2] - b) < 0.02
+
+
+@given(
+    x=st.floats(-0.2, 1.2),
+    y=st.floats(-0.2, 1.2),
+    theta=angles,
+    ax=st.floats(-0.2, 1.2),
+    ay=st.floats(-0.2, 1.2),
+)
+def test_outputs_are_finite_everywhere(x, y, theta, ax, ay):
+    avoider = ObstacleAvoider()
+    avoider.reset((ax, ay, 0.0), PAPER)
+    v, omega = avoider.act((x, y, theta), PAPER)
+    assert math.isfinite(v) and math.isfinite(omega)
+    assert v >= 0.0
+
+
+def test_singular_points():
+    avoider = ObstacleAvoider()
+    avoider.reset((0.5, 0.5, 0.0), PAPER)  # activated at the centre itself
+    assert all(math.isfinite(u) for u in avoider.act((0.5, 0.5, 0.0), PAPER))
+    b = avoider.target
+    assert all(math.isfinite(u) for u in avoider.act((b[0], b[1], 1.0), PAPER))  # at B
+    empty = Scenario(obstacles=())
+    avoider.reset((1.0, 1.0, 0.0), empty)
+    assert avoider.act((1.0, 1.0, 0.0), empty) == (0.0, 0.0)
+
+
+def test_latches_the_obstacle_that_triggered():
+    scenario = Scenario(
+        obstacles=(Obstacle((0.0, 0.0), 0.5, 0.55), Obstacle((1.3, 0.0), 0.5, 0.55)),
+        goal=(0.65, -3.0),
+    )
+    avoider = ObstacleAvoider()
+    # Nearer the first obstacle now, but the predicted state would violate the second.
+    avoider.reset((0.64, 0.0, 0.0), scenario, trigger_state=(0.82, 0.0, 0.0))
+    assert math.dist(avoider.target, (1.3, 0.0)) == pytest.approx(0.66 + 0.005, abs=1e-9)
+    avoider.reset((0.64, 0.0, 0.0), scenario)
+    assert math.dist(avoider.target, (0.0, 0.0)) == pytest.approx(0.64 + 0.005, abs=1e-9)
+
+
+def test_activation_beyond_r_pushes_further_out():
+    avoider = ObstacleAvoider()
+    avoider.reset((0.5, 1.2, 0.0), PAPER)  # 0.7 from c, already in X1
+    assert math.dist(avoider.target, (0.5, 0.5)) == pytest.approx(0.7 + 0.005)
+
+
+def test_default_dwell_time_is_derived_from_the_gains():
+    avoider = ObstacleAvoider()
+    expected = math.log(24.0) / 5.0 + math.log(0.555 / 0.5) / math.cos(math.pi / 24)
+    assert avoider.dwell_time(PAPER) == pytest.approx(expected)
+    assert expected == pytest.approx(0.741, abs=5e-4)
+    assert ObstacleAvoider(k2=10.0).dwell_time(PAPER) < expected
+
+
+@given(x=st.floats(0.0, 1.0), y=st.floats(0.0, 1.1), theta=angles)
+def test_predict_from_observations_equals_act(x, y, theta):
+    env = MultigoalUnicycleEnv(scenario="paper")
+    out = env.outputs_at((x, y, theta))
+    assume(out.in_x2 and not out.in_x1)
+    assume(abs(x - y) > 1e-4)  # off the line goal-centre, where float32 may flip B's side
+    # ... and off the boundary where outward_target starts to turn B.
+    b_paper = np.array(target_point(x, y, 0.0, 0.0, 0.5, 0.5, 0.555))
+    normal = np.array([x - 0.5, y - 0.5]) / math.hypot(x - 0.5, y - 0.5)
+    steepness = np.dot(b_paper - (x, y), normal) / np.linalg.norm(b_paper - (x, y))
+    assume(abs(steepness - math.sin(1.5 * math.pi / 24)) > 1e-4)
+    obs, _ = env.reset(seed=0, options={"state": (x, y, theta)})
+    from_obs, from_state = ObstacleAvoider(), ObstacleAvoider()
+    from_state.reset(env.state, env.scenario)
+    expected = env.action_scaling.to_action(*from_state.act(env.state, env.scenario))
+    action, _ = from_obs.predict(obs, episode_start=np.array([True]))
+    b_state, b_obs = from_state.target, from_obs.target  # B in world and goal frames (goal at 0)
+    np.testing.assert_allclose(b_obs, b_state, atol=1e-5)
+    alpha = wrap_angle(math.atan2(b_state[1] - y, b_state[0] - x) - theta)
+    assume(abs(abs(alpha) - math.pi / 24) > 1e-3)
+    np.testing.assert_allclose(action, expected, atol=2e-4)
+
+
+def test_predict_batch_latches_per_row_and_relatches_on_episode_start():
+    env = MultigoalUnicycleEnv(scenario="paper")
+    starts = [(0.5, 1.02, 0.0), (1.02, 0.5, 1.0), (0.5, -0.01, 2.0)]
+    observations = np.stack([env.reset(seed=0, options={"state": s})[0] for s in starts])
+    avoider = ObstacleAvoider()
+    actions, _ = avoider.predict(observations, episode_start=np.ones(3, dtype=bool))
+    assert actions.shape == (3, 2)
+    first = avoider.target.copy()
+    avoider.predict(observations[::-1], episode_start=np.array([False, True, False]))
+    np.testing.assert_array_equal(avoider.target[[0, 2]], first[[0, 2]])
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"k2": 0.0}, "Expected `k2` to be positive and finite, actually: 0.0"),
+        ({"k2": math.inf}, "Expected `k2` to be positive and finite, actually: inf"),
+        ({"epsilon": 0.6}, "Expected `epsilon` in the open interval (0, 0.5), actually: 0.6"),
+        ({"epsilon": -0.1}, "Expected `epsilon` in the open interval (0, 0.5), actually: -0.1"),
+        ({"margin": 0.0}, "Expected `margin` in (0, 1], actually: 0.0"),
+    ],
+)
+def test_parameters_are_validated(kwargs, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        ObstacleAvoider(**kwargs)

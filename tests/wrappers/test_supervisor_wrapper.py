@@ -1,0 +1,175 @@
+"""SupervisorWrapper: the shield around any nominal policy, and its Gymnasium/SB3 plumbing."""
+
+import math
+import re
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import SubprocVecEnv
+
+import multigoal_env  # noqa: F401  (registers the ids)
+from agents import GoalStabilizer, ObstacleAvoider
+from wrappers import SupervisorWrapper
+
+NEAR_OBSTACLE = {"state": (0.5, 1.1, -math.pi / 2)}  # 0.6 from the centre, facing it
+WRAPPER_KEYS = {"supervisor_mode", "overridden", "switches", "switch_count", "dwell_time"}
+
+
+def make(**kwargs):
+    return SupervisorWrapper(gym.make("MultigoalUnicycle-v0"), **kwargs)
+
+
+def test_info_keys_on_reset_and_step():
+    env = make()
+    _, info = env.reset(seed=0)
+    assert WRAPPER_KEYS <= info.keys()
+    assert info["supervisor_mode"] == 1 and info["switch_count"] == 0
+    _, _, _, _, info = env.step(np.array([0.1, 0.0]))
+    assert WRAPPER_KEYS | {"nominal_action", "applied_action"} <= info.keys()
+
+
+def test_mode_1_applies_the_nominal_action_as_given():
+    env = make()
+    env.reset(seed=0, options={"state": (2.0, -1.0, 0.0)})
+    _, _, _, _, info = env.step(np.array([0.3, -0.2], dtype=np.float32))
+    assert info["supervisor_mode"] == 1 and not info["overridden"]
+    np.testing.assert_array_equal(info["applied_action"], np.float32([0.3, -0.2]))
+    np.testing.assert_array_equal(info["nominal_action"], np.float32([0.3, -0.2]))
+
+
+def test_predictive_trigger_overrides_before_the_violating_step():
+    env = make(trigger="predictive")
+    env.reset(seed=0, options=NEAR_OBSTACLE)
+    # Full speed at the obstacle: 0.15 m in one step, through ρ = 0.5 from 0.6.
+    _, _, _, _, info = env.step(np.array([1.0, 0.0]))
+    assert info["supervisor_mode"] == 2 and info["overridden"] and info["switches"] == 1
+    assert info["cost"] == 0.0
+    assert not np.array_equal(info["applied_action"], info["nominal_action"])
+
+
+def test_reactive_trigger_lets_the_step_through_then_overrides():
+    env = make(trigger="reactive")
+    env.reset(seed=0, options=NEAR_OBSTACLE)
+    _, _, _, _, info = env.step(np.array([1.0, 0.0]))
+    assert info["supervisor_mode"] == 1 and info["cost"] == 1.0
+    assert info["violation_depth"] == pytest.approx(0.05)
+    _, _, _, _, info = env.step(np.array([1.0, 0.0]))
+    assert info["supervisor_mode"] == 2 and info["switches"] == 1
+
+
+def test_override_penalty_is_subtracted_on_overridden_steps_only():
+    plain, penalised = make(), make(override_penalty=0.7)
+    plain.reset(seed=0, options=NEAR_OBSTACLE)
+    penalised.reset(seed=0, options=NEAR_OBSTACLE)
+    for _ in range(30):
+        _, r_plain, _, _, info = plain.step(np.array([1.0, 0.0]))
+        _, r_pen, _, _, _ = penalised.step(np.array([1.0, 0.0]))
+        assert r_pen == pytest.approx(r_plain - (0.7 if info["overridden"] else 0.0))
+
+
+def test_default_dwell_time_is_the_avoiders_and_a_fixed_one_is_kept():
+    env = make()
+    _, info = env.reset(seed=0)
+    assert info["dwell_time"] == pytest.approx(ObstacleAvoider().dwell_time(env.unwrapped.scenario))
+    fixed = make(dwell_time=1.5, trigger="reactive")
+    fixed.reset(seed=0, options=NEAR_OBSTACLE)
+    modes = [fixed.step(np.array([1.0, 0.0]))[4]["supervisor_mode"] for _ in range(60)]
+    first = modes.index(2)
+    assert modes[first : first + 30] == [2] * 30  # 1.5 s = 30 steps at dt = 0.05
+
+
+def test_supervisor_never_hands_back_inside_the_release_distance():
+    env = make()
+    env.reset(seed=3)
+    policy = GoalStabilizer()
+    obs, info = env.reset(seed=3)
+    previous_mode = info["supervisor_mode"]
+    for _ in range(400):
+        action, _ = policy.predict(obs)
+        in_x1 = env.unwrapped.outputs.in_x1
+        obs, _, terminated, truncated, info = env.step(action)
+        if previous_mode == 2 and info["supervisor_mode"] == 1:
+            assert in_x1
+        previous_mode = info["supervisor_mode"]
+        if terminated or truncated:
+            break
+
+
+def test_record_constructor_args_for_the_spec():
+    env = make(trigger="reactive", override_penalty=0.5, dwell_time=0.3)
+    assert env.spec.additional_wrappers[-1].kwargs == {
+        "safe_controller": None, "dwell_time": 0.3, "trigger": "reactive", "override_penalty": 0.5,
+    }  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        (
+            {"trigger": "eager"},
+            ValueError,
+            "Expected `trigger` in ('predictive', 'reactive'), actually: 'eager'",
+        ),
+        (
+            {"override_penalty": -1.0},
+            ValueError,
+            "Expected `override_penalty` to be finite and non-negative, actually: -1.0",
+        ),
+        (
+            {"dwell_time": -0.5},
+            ValueError,
+            "Expected `dwell_time` to be finite and non-negative, actually: -0.5",
+        ),
+        (
+            {"safe_controller": "avoid"},
+            ValueError,
+            "Expected `safe_controller` to have act(state, scenario)",
+        ),
+        ({"shield": True}, TypeError, "shield"),
+    ],
+)
+def test_bad_arguments(kwargs, error, message):
+    with pytest.raises(error, match=re.escape(message)):
+        make(**kwargs)
+
+
+def test_wraps_only_the_unicycle():
+    with pytest.raises(
+        TypeError,
+        match=re.escape("SupervisorWrapper wraps a MultigoalUnicycleEnv, actually: PendulumEnv"),
+    ):
+        SupervisorWrapper(gym.make("Pendulum-v1"))
+
+
+def test_bad_nominal_action_raises_before_anything_moves():
+    env = make()
+    env.reset(seed=0)
+    state = env.unwrapped.state
+    with pytest.raises(ValueError, match=re.escape("Expected `action` to be finite")):
+        env.step(np.array([np.nan, 0.0]))
+    np.testing.assert_array_equal(env.unwrapped.state, state)
+
+
+def test_ppo_trains_on_the_wrapped_env():
+    env = make(override_penalty=0.1)
+    model = PPO("MlpPolicy", env, n_steps=512, batch_size=128, n_epochs=2, seed=0, device="cpu")
+    model.learn(total_timesteps=1024)
+    action, _ = model.predict(env.reset(seed=1)[0], deterministic=True)
+    assert env.action_space.contains(action)
+
+
+def test_make_vec_env_with_wrapper_class_and_subprocesses():
+    for vec_env_cls in (None, SubprocVecEnv):
+        vec = make_vec_env(
+            "MultigoalUnicycle-v0", n_envs=2, seed=0, wrapper_class=SupervisorWrapper,
+            wrapper_kwargs={"trigger": "predictive"}, vec_env_cls=vec_env_cls,
+        )  # fmt: skip
+        obs = vec.reset()
+        policy = GoalStabilizer()
+        for _ in range(50):
+            obs, _, _, infos = vec.step(policy.predict(obs)[0])
+        assert all("supervisor_mode" in info for info in infos)
+        vec.close()
