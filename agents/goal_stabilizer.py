@@ -81,8 +81,6 @@ class GoalStabilizer(AnalyticPolicy):
             float(goal[0]), float(goal[1]), self.k1, self.kappa,
         )  # fmt: skip
 
-    def _act_observed(
-        self, observed: ObservedState, episode_start: np.ndarray | None
-    ) -> tuple[Any, Any]:
+    def _act_observed(self, observed: ObservedState, episode_start: np.ndarray | None) -> tuple[Any, Any]:
         s = observed.state
         return goal_stabilizer_law(s[..., 0], s[..., 1], s[..., 2], 0.0, 0.0, self.k1, self.kappa)

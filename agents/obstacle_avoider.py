@@ -170,11 +170,7 @@ class ObstacleAvoider(AnalyticPolicy):
         super().__init__(scaling=scaling)
         self.k2 = check_gain("k2", k2)
         self.epsilon = check_fraction("epsilon", epsilon)
-        if (
-            isinstance(margin, bool)
-            or not isinstance(margin, (int, float))
-            or not 0.0 < margin <= 1.0
-        ):
+        if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not 0.0 < margin <= 1.0:
             raise ValueError(f"Expected `margin` in (0, 1], actually: {margin!r}")
         self.margin = float(margin)
         self.min_angle = 1.5 * self.epsilon * math.pi
@@ -211,15 +207,24 @@ class ObstacleAvoider(AnalyticPolicy):
         the obstacle. The largest over the scenario's obstacles; 0.741 s on the paper scenario.
         It is a minimum time in mode 2: the supervisor also waits for X1.
         """
-        turn = math.log(1.0 / self.epsilon) / self.k2
-        push = max(
-            (
-                math.log(self.target_distance(rho, rho, big_r) / rho)
-                for _, _, rho, big_r in scenario.rows
-            ),
-            default=0.0,
-        )
-        return turn + push / math.cos(self.epsilon * math.pi)
+        pushes = [self._push_time(rho, big_r) for _, _, rho, big_r in scenario.rows]
+        return self._turn_time() + max(pushes, default=0.0)
+
+    def dwell_times(self, layouts: Any) -> np.ndarray:
+        """:meth:`dwell_time` for each layout of a :class:`~multigoal_env.scenario.LayoutBatch`."""
+        rho, big_r = layouts.safety_distances, layouts.release_distances
+        real = rho > 0.0
+        push = np.where(real, self._push_time(np.where(real, rho, 1.0), np.where(real, big_r, 2.0)), 0.0)
+        return self._turn_time() + np.max(push, axis=1, initial=0.0)
+
+    def _turn_time(self) -> float:
+        r""":math:`T'_{\max} = \ln(1/\varepsilon) / k_2`."""
+        return math.log(1.0 / self.epsilon) / self.k2
+
+    def _push_time(self, rho: Any, big_r: Any) -> Any:
+        r""":math:`\ln(R^*/ρ) / \cos(\varepsilon\pi)` for an activation at ρ, elementwise."""
+        ops = ops_for(rho, big_r)
+        return ops.log(self.target_distance(rho, rho, big_r) / rho) / math.cos(self.epsilon * math.pi)
 
     # ------------------------------------------------------------------------------------------
     # The latch
@@ -246,6 +251,29 @@ class ObstacleAvoider(AnalyticPolicy):
         b_x, b_y = target_point(x, y, goal[..., 0], goal[..., 1], c[:, 0], c[:, 1], target)
         b_x, b_y = outward_target(x, y, c[:, 0], c[:, 1], b_x, b_y, target, self.min_angle)
         return np.stack([c[:, 0], c[:, 1], x, y, b_x, b_y, active], axis=-1)
+
+    def latch_batch(self, states: np.ndarray, layouts: Any, trigger_states: np.ndarray) -> np.ndarray:
+        """Latch rows for a batch: robot ``i`` at ``states[i]`` in ``layouts`` row ``i``.
+
+        The obstacle is the one of smallest clearance at ``trigger_states[i]``; padded slots
+        (``ρ = 0``) are never chosen. Returns ``(n, 7)`` rows ``(c, A, B, active)`` for
+        :meth:`act_batch`.
+        """
+        centers, rho = layouts.centers, layouts.safety_distances
+        probe_x, probe_y = trigger_states[:, 0, None], trigger_states[:, 1, None]
+        clearance = np.sqrt((centers[..., 0] - probe_x) ** 2 + (centers[..., 1] - probe_y) ** 2) - rho
+        clearance = np.where(rho > 0.0, clearance, np.inf)
+        return self._latch_rows(
+            states[:, 0], states[:, 1], layouts.goals, centers, rho, layouts.release_distances, clearance
+        )
+
+    def act_batch(self, states: np.ndarray, latch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(v, ω)`` arrays for robots at ``states`` ``(n, 3)`` with latch rows ``(n, 7)``."""
+        c_x, c_y, a_x, a_y, b_x, b_y, active = latch.T
+        v, omega = obstacle_avoider_law(
+            states[:, 0], states[:, 1], states[:, 2], c_x, c_y, a_x, a_y, b_x, b_y, self.k2, self.epsilon
+        )
+        return np.where(active > 0.0, v, 0.0), np.where(active > 0.0, omega, 0.0)
 
     def reset(self, state: Any, scenario: Any, *, trigger_state: Any = None) -> None:
         """Latch the obstacle, A = the position in ``state``, and B.
@@ -280,9 +308,7 @@ class ObstacleAvoider(AnalyticPolicy):
             c_x, c_y, a_x, a_y, b_x, b_y, self.k2, self.epsilon,
         )  # fmt: skip
 
-    def _act_observed(
-        self, observed: ObservedState, episode_start: np.ndarray | None
-    ) -> tuple[Any, Any]:
+    def _act_observed(self, observed: ObservedState, episode_start: np.ndarray | None) -> tuple[Any, Any]:
         """From observations: latch on the first call, and again where ``episode_start``."""
         layout = observed.layout
         states = np.atleast_2d(observed.state)
@@ -310,11 +336,7 @@ class ObstacleAvoider(AnalyticPolicy):
             else:
                 starts = np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (n,))
                 self._latch = np.where(starts[:, None], fresh, self._latch)
-        c_x, c_y, a_x, a_y, b_x, b_y, active = self._latch.T
-        v, omega = obstacle_avoider_law(
-            x, y, states[:, 2], c_x, c_y, a_x, a_y, b_x, b_y, self.k2, self.epsilon
-        )
-        v, omega = np.where(active > 0.0, v, 0.0), np.where(active > 0.0, omega, 0.0)
+        v, omega = self.act_batch(states, self._latch)
         if np.ndim(observed.state) == 1:
             return v[0], omega[0]
         return v, omega

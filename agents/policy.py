@@ -48,9 +48,7 @@ class AnalyticPolicy:
             raise ValueError(f"Expected `scaling` to be an ActionScaling, actually: {scaling!r}")
         self.scaling = scaling
 
-    def _act_observed(
-        self, observed: ObservedState, episode_start: np.ndarray | None
-    ) -> tuple[Any, Any]:
+    def _act_observed(self, observed: ObservedState, episode_start: np.ndarray | None) -> tuple[Any, Any]:
         raise NotImplementedError
 
     def predict(

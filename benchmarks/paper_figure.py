@@ -52,29 +52,20 @@ def simulate(
         env = SupervisorWrapper(env, trigger=trigger)
     policy = GoalStabilizer(scaling=env.unwrapped.action_scaling)
     return [
-        record_episode(env, policy, seed=0, options={"state": tuple(s)}, max_steps=max_steps)
-        for s in starts
+        record_episode(env, policy, seed=0, options={"state": tuple(s)}, max_steps=max_steps) for s in starts
     ]
 
 
 def _draw_scenario(ax: Any, scenario: Scenario) -> None:
     import matplotlib.patches as mpatches
 
-    for (cx, cy), rho, big_r in zip(
-        scenario.centers, scenario.safety_distances, scenario.release_distances
-    ):
-        ax.add_patch(
-            mpatches.Circle((cx, cy), rho, facecolor="#f3c9c4", edgecolor="#c0392b", lw=1.5)
-        )
-        ax.add_patch(
-            mpatches.Circle((cx, cy), big_r, fill=False, edgecolor="#e67e22", lw=1, ls="--")
-        )
+    for (cx, cy), rho, big_r in zip(scenario.centers, scenario.safety_distances, scenario.release_distances):
+        ax.add_patch(mpatches.Circle((cx, cy), rho, facecolor="#f3c9c4", edgecolor="#c0392b", lw=1.5))
+        ax.add_patch(mpatches.Circle((cx, cy), big_r, fill=False, edgecolor="#e67e22", lw=1, ls="--"))
     ax.plot(*scenario.goal, marker="*", color="#1e8449", ms=14, zorder=5)
 
 
-def plot_phase_curves(
-    ax: Any, scenario: Scenario, trajectories: Sequence[Trajectory], title: str
-) -> None:
+def plot_phase_curves(ax: Any, scenario: Scenario, trajectories: Sequence[Trajectory], title: str) -> None:
     """Phase curves on ``ax``, each step's segment coloured by the mode that acted."""
     from matplotlib.collections import LineCollection
 
@@ -116,13 +107,9 @@ def main(argv: Sequence[str] | None = None) -> list[Path]:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument(
-        "--out", type=Path, default=Path("results/paper_figure"), help="output directory"
-    )
+    parser.add_argument("--out", type=Path, default=Path("results/paper_figure"), help="output directory")
     parser.add_argument("--dt", type=float, default=0.05, help="control period [s]")
-    parser.add_argument(
-        "--starts", type=int, default=16, help="number of starts around the goal (>= 12)"
-    )
+    parser.add_argument("--starts", type=int, default=16, help="number of starts around the goal (>= 12)")
     parser.add_argument("--trigger", choices=TRIGGERS, default="predictive")
     args = parser.parse_args(argv)
     if args.starts < 1:

@@ -20,6 +20,8 @@ from multigoal_env.scenario import (
     make_scenario,
     paper_scenario,
 )
+from multigoal_env.task import Task
+from multigoal_env.vector_env import MultigoalUnicycleVectorEnv
 
 __all__ = [
     "ENV_IDS",
@@ -30,10 +32,12 @@ __all__ = [
     "ConstantBiasDisturbance",
     "Disturbance",
     "MultigoalUnicycleEnv",
+    "MultigoalUnicycleVectorEnv",
     "Obstacle",
     "SafetyOutputs",
     "Scenario",
     "StartRegion",
+    "Task",
     "UniformDisturbance",
     "decode_observation",
     "make_scenario",
@@ -52,6 +56,7 @@ for _env_id, _scenario in ENV_IDS.items():
         register(
             id=_env_id,
             entry_point="multigoal_env.env:MultigoalUnicycleEnv",
+            vector_entry_point="multigoal_env.vector_env:MultigoalUnicycleVectorEnv",
             max_episode_steps=MAX_EPISODE_STEPS,
             kwargs={"scenario": _scenario},
         )

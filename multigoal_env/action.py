@@ -29,9 +29,7 @@ def read_action(action: Any, *, name: str = "action") -> tuple[float, float]:
         try:
             action = np.asarray(action, dtype=np.float64)
         except (TypeError, ValueError):
-            raise ValueError(
-                f"Expected `{name}` to be 2 finite numbers, actually: {action!r}"
-            ) from None
+            raise ValueError(f"Expected `{name}` to be 2 finite numbers, actually: {action!r}") from None
     if action.shape != (2,) or action.dtype.kind not in "fiu":
         raise ValueError(
             f"Expected `{name}` of shape (2,) and a numeric dtype, actually: shape "
@@ -65,9 +63,7 @@ class ActionScaling:
                 or not isinstance(value, (int, float))
                 or not (math.isfinite(value) and value > 0.0)
             ):
-                raise ValueError(
-                    f"Expected `{name}` to be positive and finite, actually: {value!r}"
-                )
+                raise ValueError(f"Expected `{name}` to be positive and finite, actually: {value!r}")
 
     def inputs(self, action: Any) -> tuple[float, float]:
         """``(v, ω)`` for one action (validated and clipped)."""

@@ -35,9 +35,7 @@ class Disturbance:
                 or not isinstance(value, (int, float))
                 or not (math.isfinite(value) and value >= 0.0)
             ):
-                raise ValueError(
-                    f"Expected `{name}` to be a finite non-negative bound, actually: {value!r}"
-                )
+                raise ValueError(f"Expected `{name}` to be a finite non-negative bound, actually: {value!r}")
 
     def start(self, rng: np.random.Generator, n: int | None = None) -> Any:
         """What the model keeps for one episode (``n`` episodes when ``n`` is given)."""

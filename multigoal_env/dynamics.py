@@ -53,12 +53,8 @@ def flow(x: Any, y: Any, theta: Any, v: Any, omega: Any, dt: float) -> tuple[Any
     ops = ops_for(x, y, theta, v, omega)
     half_turn = 0.5 * omega * dt
     chord = v * dt * ops.sinc(half_turn)
-    mean_heading = theta + half_turn
-    return (
-        x + chord * ops.cos(mean_heading),
-        y + chord * ops.sin(mean_heading),
-        theta + 2.0 * half_turn,
-    )
+    cos_mean, sin_mean = ops.cos_sin(theta + half_turn)
+    return x + chord * cos_mean, y + chord * sin_mean, theta + 2.0 * half_turn
 
 
 def step(states: np.ndarray, v: Any, omega: Any, dt: float) -> np.ndarray:

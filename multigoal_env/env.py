@@ -17,10 +17,11 @@ from multigoal_env.action import (
 )
 from multigoal_env.disturbance import Disturbance
 from multigoal_env.dynamics import flow
-from multigoal_env.mathops import wrap_angle
+from multigoal_env.mathops import SCALAR, wrap_angle
 from multigoal_env.observation import encode_at, make_observation_space
 from multigoal_env.outputs import SafetyOutputs, distances_at, outputs_at
 from multigoal_env.scenario import Scenario, ScenarioSource, make_scenario
+from multigoal_env.task import Task
 
 __all__ = ["MultigoalUnicycleEnv"]
 
@@ -178,7 +179,14 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
         self.scenario_source: ScenarioSource = scenario
         self.dt = _positive("dt", dt)
         self.action_scaling = ActionScaling(max_speed=max_speed, max_turn_rate=max_turn_rate)
-        self.goal_tolerance = _positive("goal_tolerance", goal_tolerance)
+        self.task = Task(
+            goal_tolerance=goal_tolerance,
+            terminate_on_violation=terminate_on_violation,
+            progress_weight=progress_weight,
+            goal_bonus=goal_bonus,
+            violation_penalty=violation_penalty,
+            time_penalty=time_penalty,
+        )
         if (
             isinstance(n_observed_obstacles, bool)
             or not isinstance(n_observed_obstacles, (int, np.integer))
@@ -190,20 +198,8 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         self.n_observed_obstacles = int(n_observed_obstacles)
         self.observation_range = _positive("observation_range", observation_range)
-        self.progress_weight = _non_negative("progress_weight", progress_weight)
-        self.goal_bonus = _non_negative("goal_bonus", goal_bonus)
-        self.violation_penalty = _non_negative("violation_penalty", violation_penalty)
-        self.time_penalty = _non_negative("time_penalty", time_penalty)
-        if not isinstance(terminate_on_violation, (bool, np.bool_)):
-            raise ValueError(
-                "Expected `terminate_on_violation` to be a bool, actually: "
-                f"{terminate_on_violation!r}"
-            )
-        self.terminate_on_violation = bool(terminate_on_violation)
         if disturbance is not None and not isinstance(disturbance, Disturbance):
-            raise ValueError(
-                f"Expected `disturbance` to be a Disturbance or None, actually: {disturbance!r}"
-            )
+            raise ValueError(f"Expected `disturbance` to be a Disturbance or None, actually: {disturbance!r}")
         self.disturbance = disturbance
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -214,9 +210,7 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self.observation_space = make_observation_space(
-            self.n_observed_obstacles, self.observation_range
-        )
+        self.observation_space = make_observation_space(self.n_observed_obstacles, self.observation_range)
 
         # The scenario in force (before the first reset: a draw with seed 0) and the state, as
         # plain floats for the hot path.
@@ -243,6 +237,10 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._steps * self.dt
 
     @property
+    def goal_tolerance(self) -> float:
+        return self.task.goal_tolerance
+
+    @property
     def max_speed(self) -> float:
         return self.action_scaling.max_speed
 
@@ -261,11 +259,14 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
         """The outputs of any state ``(x, y, θ)`` in the scenario in force."""
         return outputs_at(float(state[0]), float(state[1]), self.scenario.goal, self.scenario.rows)
 
-    def predict_state(self, action: Any) -> np.ndarray:
-        """The state one step ahead under ``action``, without disturbance (exact ZOH)."""
+    def predict_state(self, action: Any) -> tuple[float, float, float]:
+        """The state ``(x, y, θ)`` one step ahead under ``action``, without disturbance (exact ZOH).
+
+        What the predictive supervisor checks before it lets the action through.
+        """
         v, omega = self.action_scaling.inputs(action)
         x, y, theta = flow(self._x, self._y, self._theta, v, omega, self.dt)
-        return np.array([x, y, wrap_angle(theta)])
+        return x, y, wrap_angle(theta)
 
     # ----------------------------------------------------------------------------------------
     # Gymnasium API
@@ -280,9 +281,7 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"Expected `options` to be a dict or None, actually: {options!r}")
         unknown = sorted(set(options) - set(_RESET_OPTIONS))
         if unknown:
-            raise ValueError(
-                f"Unknown reset option(s) {unknown}; known options: {list(_RESET_OPTIONS)}"
-            )
+            raise ValueError(f"Unknown reset option(s) {unknown}; known options: {list(_RESET_OPTIONS)}")
         scenario = self.scenario_source.sample(self.np_random)
         if options.get("state") is not None:
             start = scenario.check_state(options["state"], name='options["state"]')
@@ -318,7 +317,7 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
             v += float(d_v)
             omega += float(d_omega)
         x, y, theta = flow(self._x, self._y, self._theta, v, omega, self.dt)
-        self._x, self._y, self._theta = x, y, wrap_angle(theta)
+        self._x, self._y, self._theta = x, y, SCALAR.wrap(theta)
         self._steps += 1
 
         scenario = self.scenario
@@ -326,15 +325,9 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
         distances = distances_at(x, y, scenario.rows)
         outputs = self._outputs = outputs_at(x, y, scenario.goal, scenario.rows, distances)
         self._episode_cost += outputs.cost
-        success = outputs.y1 <= self.goal_tolerance
-        terms = {
-            "progress": self.progress_weight * (previous_y1 - outputs.y1),
-            "goal": self.goal_bonus if success else 0.0,
-            "violation": -self.violation_penalty * outputs.cost,
-            "time": -self.time_penalty * self.dt,
-        }
+        terms = self.task.reward_terms(previous_y1, outputs, self.dt)
         reward = terms["progress"] + terms["goal"] + terms["violation"] + terms["time"]
-        terminated = success or (self.terminate_on_violation and outputs.violation)
+        terminated = self.task.terminated(outputs)
         info = self._info()
         info["reward_terms"] = terms
         if self.render_mode is not None:
@@ -360,7 +353,7 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
             "violation_depth": outputs.violation_depth,
             "cost": outputs.cost,
             "episode_cost": self._episode_cost,
-            "is_success": outputs.y1 <= self.goal_tolerance,
+            "is_success": self.task.success(outputs.y1),
             "in_x1": outputs.in_x1,
             "in_x2": outputs.in_x2,
             "time": self._steps * self.dt,
@@ -379,7 +372,7 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
 
             self._renderer = Renderer(self.render_mode, fps=self.metadata["render_fps"])
             self._renderer.frame_view(self.scenario, self.state)
-        return self._renderer.render(self.scenario, self.state, self._trail, self.goal_tolerance)
+        return self._renderer.render(self.scenario, self.state, self._trail, self.task.goal_tolerance)
 
     def close(self) -> None:
         if self._renderer is not None:

@@ -33,9 +33,30 @@ def _scalar_sinc(x: float) -> float:
     return math.sin(x) / x if x != 0.0 else 1.0
 
 
+# NumPy evaluates float64 sin and cos one element at a time, but tan with SIMD (about 7 times
+# faster on a batch); so the array primitives go through the half-angle tangent t = tan(x/2):
+# cos x = (1 - t²)/(1 + t²), sin x = 2t/(1 + t²), exact to a few units in the last place.
+
+
+def _array_cos_sin(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    t = np.tan(0.5 * x)
+    t2 = t * t
+    inverse = 1.0 / (1.0 + t2)
+    return (1.0 - t2) * inverse, 2.0 * t * inverse
+
+
 def _array_sinc(x: np.ndarray) -> np.ndarray:
-    safe = np.where(x == 0.0, 1.0, x)
-    return np.where(x == 0.0, 1.0, np.sin(safe) / safe)
+    # sin(x)/x = (tan(u)/u) / (1 + tan²u) with u = x/2: no cancellation, and 1 at x = 0.
+    u = 0.5 * np.asarray(x, dtype=np.float64)
+    t = np.tan(u)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.asarray(t / u)  # 0-d inputs give a scalar: keep an array
+    ratio[u == 0.0] = 1.0
+    return ratio / (1.0 + t * t)
+
+
+def _scalar_cos_sin(x: float) -> tuple[float, float]:
+    return math.cos(x), math.sin(x)
 
 
 def _scalar_wrap(angle: float) -> float:
@@ -43,7 +64,10 @@ def _scalar_wrap(angle: float) -> float:
 
 
 def _array_wrap(angle: np.ndarray) -> np.ndarray:
-    return np.mod(angle + math.pi, TWO_PI) - math.pi
+    # (a + π) mod 2π - π, with floor: a tenth of np.mod's time. Rounding can give exactly π,
+    # which is folded back to -π.
+    wrapped = angle - TWO_PI * np.floor((angle + math.pi) * (1.0 / TWO_PI))
+    return np.where(wrapped >= math.pi, wrapped - TWO_PI, wrapped)
 
 
 def _scalar_clip(x: float, low: float, high: float) -> float:
@@ -59,8 +83,11 @@ class Ops:
     atan2: Callable[[Any, Any], Any]
     hypot: Callable[[Any, Any], Any]
     sqrt: Callable[[Any], Any]
+    log: Callable[[Any], Any]
     sinc: Callable[[Any], Any]
     """``sin(x) / x``, with the value 1 at 0 (unnormalised, unlike ``numpy.sinc``)."""
+    cos_sin: Callable[[Any], tuple[Any, Any]]
+    """``(cos x, sin x)``."""
     wrap: Callable[[Any], Any]
     """An angle wrapped to ``[-pi, pi)``."""
     where: Callable[[Any, Any, Any], Any]
@@ -75,7 +102,9 @@ SCALAR = Ops(
     atan2=math.atan2,
     hypot=math.hypot,
     sqrt=math.sqrt,
+    log=math.log,
     sinc=_scalar_sinc,
+    cos_sin=_scalar_cos_sin,
     wrap=_scalar_wrap,
     where=_scalar_where,
     minimum=min,
@@ -89,7 +118,9 @@ ARRAY = Ops(
     atan2=np.arctan2,
     hypot=np.hypot,
     sqrt=np.sqrt,
+    log=np.log,
     sinc=_array_sinc,
+    cos_sin=_array_cos_sin,
     wrap=_array_wrap,
     where=np.where,
     minimum=np.minimum,

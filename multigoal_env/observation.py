@@ -76,10 +76,6 @@ def make_observation_space(n_observed: int, obs_range: float) -> spaces.Box:
     return spaces.Box(low=low, high=high, dtype=np.float32)
 
 
-def _clip(value: float, bound: float) -> float:
-    return -bound if value < -bound else bound if value > bound else value
-
-
 def encode_at(
     x: float,
     y: float,
@@ -97,32 +93,39 @@ def encode_at(
     ``distances`` are ``|p - c_i|`` per row (:func:`multigoal_env.outputs.distances_at`), and
     ``y1``, ``y2`` the outputs, so that nothing is computed twice.
     """
-    big = obs_range
+    big, far = obs_range, 2.0 * obs_range
     cos_t, sin_t = math.cos(theta), math.sin(theta)
     gx, gy = goal[0] - x, goal[1] - y
+    ahead, left = cos_t * gx + sin_t * gy, cos_t * gy - sin_t * gx
+    # Clipping written out as comparisons: this runs at every step of the single env.
     values = [
-        _clip(x - goal[0], big),
-        _clip(y - goal[1], big),
+        -gx if -big <= gx <= big else (-big if gx > 0.0 else big),
+        -gy if -big <= gy <= big else (-big if gy > 0.0 else big),
         cos_t,
         sin_t,
-        _clip(cos_t * gx + sin_t * gy, big),
-        _clip(cos_t * gy - sin_t * gx, big),
-        min(y1, 2.0 * big),
-        min(y2, Y2_MAX),
+        ahead if -big <= ahead <= big else (big if ahead > 0.0 else -big),
+        left if -big <= left <= big else (big if left > 0.0 else -big),
+        y1 if y1 < far else far,
+        y2 if y2 < Y2_MAX else Y2_MAX,
     ]
-    clearances = [d - row[2] for d, row in zip(distances, rows)]
-    order = sorted(range(len(rows)), key=clearances.__getitem__)[:n_observed]
+    if len(rows) == 1:
+        order: Any = (0,)
+    else:
+        clearances = [d - row[2] for d, row in zip(distances, rows)]
+        order = sorted(range(len(rows)), key=clearances.__getitem__)[:n_observed]
     for i in order:
         cx, cy, rho, big_r = rows[i]
         dx, dy = cx - x, cy - y
+        ahead, left = cos_t * dx + sin_t * dy, cos_t * dy - sin_t * dx
+        clearance = distances[i] - rho
         values += (
-            _clip(cos_t * dx + sin_t * dy, big),
-            _clip(cos_t * dy - sin_t * dx, big),
-            min(rho, big),
-            min(big_r, big),
-            max(-big, min(clearances[i], 2.0 * big)),
+            ahead if -big <= ahead <= big else (big if ahead > 0.0 else -big),
+            left if -big <= left <= big else (big if left > 0.0 else -big),
+            rho if rho < big else big,
+            big_r if big_r < big else big,
+            clearance if -big <= clearance <= far else (far if clearance > 0.0 else -big),
         )
-    values += (0.0, 0.0, 0.0, 0.0, 2.0 * big) * (n_observed - len(order))
+    values += _padding(big) * (n_observed - len(order))
     return np.array(values, dtype=np.float32)
 
 
@@ -132,6 +135,7 @@ def encode_batch(
     centers: np.ndarray,
     safety_distances: np.ndarray,
     release_distances: np.ndarray,
+    distances: np.ndarray,
     y1: np.ndarray,
     y2: np.ndarray,
     n_observed: int,
@@ -139,43 +143,73 @@ def encode_batch(
 ) -> np.ndarray:
     """The observations of a batch, ``(n, obs_dim)``; the same layout as :func:`encode_at`.
 
-    ``states`` ``(n, 3)``, ``goals`` ``(n, 2)``, ``centers`` ``(n, m, 2)`` and the distances
-    ``(n, m)``, padded obstacles having ``ρ = R = 0`` (they sort last and are encoded as padding).
+    ``states`` ``(n, 3)``, ``goals`` ``(n, 2)``, ``centers`` ``(n, m, 2)``, ``ρ`` and ``R``
+    ``(n, m)``, and ``distances`` = ``|p - c_i|`` ``(n, m)``
+    (:func:`multigoal_env.outputs.obstacle_distances`). Padding obstacles (``ρ = 0``, far away)
+    sort last and are encoded as padding. The heading's cosine and sine are taken in single
+    precision, the precision of the observation (so entries may differ from :func:`encode_at`'s
+    in their last bit).
     """
     n = len(states)
     big = obs_range
-    x, y, theta = states[:, 0], states[:, 1], states[:, 2]
-    cos_t, sin_t = np.cos(theta), np.sin(theta)
-    out = np.empty((n, observation_size(n_observed)), dtype=np.float32)
-    to_goal_x, to_goal_y = goals[:, 0] - x, goals[:, 1] - y
-    out[:, 0] = np.clip(-to_goal_x, -big, big)
-    out[:, 1] = np.clip(-to_goal_y, -big, big)
-    out[:, 2] = cos_t
-    out[:, 3] = sin_t
-    out[:, 4] = np.clip(cos_t * to_goal_x + sin_t * to_goal_y, -big, big)
-    out[:, 5] = np.clip(cos_t * to_goal_y - sin_t * to_goal_x, -big, big)
-    out[:, 6] = np.minimum(y1, 2.0 * big)
-    out[:, 7] = np.minimum(y2, Y2_MAX)
-    dx = centers[..., 0] - x[:, None]
-    dy = centers[..., 1] - y[:, None]
-    real = safety_distances > 0.0
-    clearance = np.where(real, np.hypot(dx, dy) - safety_distances, np.inf)
-    order = np.argsort(clearance, axis=1, kind="stable")[:, :n_observed]
-    picked = np.take_along_axis
-    slot_dx, slot_dy = picked(dx, order, 1), picked(dy, order, 1)
-    slot_real = picked(real, order, 1)
-    slots = np.zeros((n, n_observed, FEATURES_PER_OBSTACLE), dtype=np.float64)
-    k = order.shape[1]
-    c, s = cos_t[:, None], sin_t[:, None]
-    slots[:, :k, 0] = np.clip(c * slot_dx + s * slot_dy, -big, big)
-    slots[:, :k, 1] = np.clip(c * slot_dy - s * slot_dx, -big, big)
-    slots[:, :k, 2] = np.minimum(picked(safety_distances, order, 1), big)
-    slots[:, :k, 3] = np.minimum(picked(release_distances, order, 1), big)
-    slots[:, :k, 4] = np.clip(picked(clearance, order, 1), -big, 2.0 * big)
-    slots[:, :k][~slot_real] = (0.0, 0.0, 0.0, 0.0, 2.0 * big)
-    slots[:, k:] = (0.0, 0.0, 0.0, 0.0, 2.0 * big)
-    out[:, HEAD_SIZE:] = slots.reshape(n, -1)
-    return out
+    x, y = states[:, 0], states[:, 1]
+    theta = states[:, 2].astype(np.float32)
+    cos_t, sin_t = np.cos(theta), np.sin(theta)  # float32: SIMD, and the observation's precision
+    # Filled feature by feature (contiguous rows), handed out as (n, obs_dim).
+    rows = np.empty((observation_size(n_observed), n), dtype=np.float32)
+    # Differences of positions in double precision, then single: products in the observation's
+    # precision are half the memory traffic.
+    to_goal_x = (goals[:, 0] - x).astype(np.float32)
+    to_goal_y = (goals[:, 1] - y).astype(np.float32)
+    np.clip(-to_goal_x, -big, big, out=rows[0])
+    np.clip(-to_goal_y, -big, big, out=rows[1])
+    rows[2] = cos_t
+    rows[3] = sin_t
+    np.clip(cos_t * to_goal_x + sin_t * to_goal_y, -big, big, out=rows[4])
+    np.clip(cos_t * to_goal_y - sin_t * to_goal_x, -big, big, out=rows[5])
+    np.minimum(y1, 2.0 * big, out=rows[6])
+    np.minimum(y2, Y2_MAX, out=rows[7])
+    m = safety_distances.shape[1]
+    k = min(m, n_observed)
+    padding = np.array(_padding(big), dtype=np.float32)[:, None]
+    for slot in range(k, n_observed):
+        start = HEAD_SIZE + FEATURES_PER_OBSTACLE * slot
+        rows[start : start + FEATURES_PER_OBSTACLE] = padding
+    if k == 0:
+        return rows.T
+    clearance = distances - safety_distances
+    order = None
+    if m > 1:  # the k obstacles of smallest clearance (padding, far away, sorts last)
+        order = np.argsort(clearance, axis=1, kind="stable")[:, :k]
+    index = np.arange(n)
+    for slot in range(k):
+        if order is None:
+            c, rho, big_r, clear = (
+                centers[:, 0],
+                safety_distances[:, 0],
+                release_distances[:, 0],
+                clearance[:, 0],
+            )
+        else:
+            j = order[:, slot]
+            c = centers[index, j]
+            rho, big_r, clear = safety_distances[index, j], release_distances[index, j], clearance[index, j]
+        dx, dy = (c[:, 0] - x).astype(np.float32), (c[:, 1] - y).astype(np.float32)
+        start = HEAD_SIZE + FEATURES_PER_OBSTACLE * slot
+        np.clip(cos_t * dx + sin_t * dy, -big, big, out=rows[start])
+        np.clip(cos_t * dy - sin_t * dx, -big, big, out=rows[start + 1])
+        np.minimum(rho, big, out=rows[start + 2])
+        np.minimum(big_r, big, out=rows[start + 3])
+        np.clip(clear, -big, 2.0 * big, out=rows[start + 4])
+        empty = rho <= 0.0
+        if empty.any():  # fewer obstacles than slots: this slot is padding for those robots
+            rows[start : start + FEATURES_PER_OBSTACLE, empty] = padding
+    return rows.T
+
+
+def _padding(big: float) -> tuple[float, ...]:
+    """The features of an empty obstacle slot: zeros, and the clearance at its bound."""
+    return (0.0, 0.0, 0.0, 0.0, 2.0 * big)
 
 
 @dataclass(frozen=True)
@@ -216,9 +250,7 @@ def decode(observation: Any) -> ObservedState:
         or (obs.shape[-1] - HEAD_SIZE) % FEATURES_PER_OBSTACLE != 0
         or (obs.shape[-1] < HEAD_SIZE)
     ):
-        raise ValueError(
-            f"Expected an observation of shape (8 + 5K,) or (n, 8 + 5K), actually: {obs.shape}"
-        )
+        raise ValueError(f"Expected an observation of shape (8 + 5K,) or (n, 8 + 5K), actually: {obs.shape}")
     batch = obs.reshape(-1, obs.shape[-1])
     px, py = batch[:, 0], batch[:, 1]
     cos_t, sin_t = batch[:, 2], batch[:, 3]
@@ -226,9 +258,7 @@ def decode(observation: Any) -> ObservedState:
     slots = batch[:, HEAD_SIZE:].reshape(len(batch), -1, FEATURES_PER_OBSTACLE)
     ahead, left = slots[..., 0], slots[..., 1]
     c, s = cos_t[:, None], sin_t[:, None]
-    centers = np.stack(
-        [px[:, None] + c * ahead - s * left, py[:, None] + s * ahead + c * left], axis=-1
-    )
+    centers = np.stack([px[:, None] + c * ahead - s * left, py[:, None] + s * ahead + c * left], axis=-1)
     rho, big_r = slots[..., 2], slots[..., 3]
     states = np.stack([px, py, theta], axis=-1)
     if obs.ndim == 2:

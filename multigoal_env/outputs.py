@@ -79,18 +79,20 @@ class SafetyOutputs(NamedTuple):
 
 def derive(y1: Any, distance: Any, clearance: Any, release_margin: Any) -> SafetyOutputs:
     """Every output from ``y1`` and the three minima over the obstacles, elementwise."""
-    ops = ops_for(y1, distance, clearance, release_margin)
+    ops = ops_for(distance, clearance)
     violation = clearance < 0.0
+    # Positional, in field order: y1, y2, clearance, release_margin, in_x1, in_x2, violation,
+    # violation_depth, cost (a third faster than keywords, on the one-robot hot path).
     return SafetyOutputs(
-        y1=y1,
-        y2=1.0 / ops.maximum(distance, MIN_DISTANCE),
-        clearance=clearance,
-        release_margin=release_margin,
-        in_x1=release_margin >= 0.0,
-        in_x2=clearance > 0.0,
-        violation=violation,
-        violation_depth=ops.maximum(-clearance, 0.0),
-        cost=ops.where(violation, 1.0, 0.0),
+        y1,
+        1.0 / ops.maximum(distance, MIN_DISTANCE),
+        clearance,
+        release_margin,
+        release_margin >= 0.0,
+        clearance > 0.0,
+        violation,
+        ops.maximum(-clearance, 0.0),
+        violation * 1.0,
     )
 
 
@@ -118,16 +120,21 @@ def outputs_at(
         distances = distances_at(x, y, rows)
     distance = clearance = release_margin = math.inf
     for d, (_, _, rho, big_r) in zip(distances, rows):
-        distance = min(distance, d)
-        clearance = min(clearance, d - rho)
-        release_margin = min(release_margin, d - big_r)
+        if d < distance:
+            distance = d
+        if d - rho < clearance:
+            clearance = d - rho
+        if d - big_r < release_margin:
+            release_margin = d - big_r
     return derive(math.hypot(x - goal[0], y - goal[1]), distance, clearance, release_margin)
 
 
 def obstacle_distances(positions: np.ndarray, centers: np.ndarray) -> np.ndarray:
     """``|p - c_i|``: positions ``(..., 2)``, centres ``(..., n, 2)`` -> ``(..., n)``."""
-    diff = centers - np.asarray(positions)[..., None, :]
-    return np.hypot(diff[..., 0], diff[..., 1])
+    positions = np.asarray(positions)
+    dx = centers[..., 0] - positions[..., 0, None]
+    dy = centers[..., 1] - positions[..., 1, None]
+    return np.sqrt(dx * dx + dy * dy)
 
 
 def batch_outputs(
@@ -136,19 +143,23 @@ def batch_outputs(
     centers: np.ndarray,
     safety_distances: np.ndarray,
     release_distances: np.ndarray,
+    distances: np.ndarray | None = None,
 ) -> SafetyOutputs:
     """The outputs of robots at ``positions`` ``(..., 2)``, as arrays of shape ``(...)``.
 
     ``goal`` broadcasts against ``(..., 2)``; ``centers`` against ``(..., n, 2)`` and the two
     distances against ``(..., n)``, so each robot may have a layout of its own. Padding obstacles
     with distances 0 and a far centre (as the vector environment does) leaves every output
-    unchanged.
+    unchanged. ``distances``: ``obstacle_distances(positions, centers)`` if already computed.
     """
     positions = np.asarray(positions, dtype=np.float64)
-    distances = obstacle_distances(positions, centers)
-    to_goal = positions - goal
+    if distances is None:
+        distances = obstacle_distances(positions, centers)
+    goal = np.asarray(goal)
+    to_goal_x = positions[..., 0] - goal[..., 0]
+    to_goal_y = positions[..., 1] - goal[..., 1]
     return derive(
-        np.hypot(to_goal[..., 0], to_goal[..., 1]),
+        np.sqrt(to_goal_x * to_goal_x + to_goal_y * to_goal_y),
         np.min(distances, axis=-1, initial=np.inf),
         np.min(distances - safety_distances, axis=-1, initial=np.inf),
         np.min(distances - release_distances, axis=-1, initial=np.inf),

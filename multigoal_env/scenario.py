@@ -22,14 +22,17 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 __all__ = [
+    "FAR",
     "SCENARIO_NAMES",
     "ClutterGenerator",
+    "LayoutBatch",
     "Obstacle",
     "Scenario",
     "ScenarioSource",
     "StartRegion",
     "make_scenario",
     "paper_scenario",
+    "sample_starts",
 ]
 
 
@@ -142,17 +145,11 @@ class Scenario:
     name: str = "custom"
 
     def __post_init__(self) -> None:
-        if not isinstance(self.obstacles, tuple) or not all(
-            isinstance(o, Obstacle) for o in self.obstacles
-        ):
-            raise ValueError(
-                f"Expected `obstacles` to be a tuple of Obstacle, actually: {self.obstacles!r}"
-            )
+        if not isinstance(self.obstacles, tuple) or not all(isinstance(o, Obstacle) for o in self.obstacles):
+            raise ValueError(f"Expected `obstacles` to be a tuple of Obstacle, actually: {self.obstacles!r}")
         object.__setattr__(self, "goal", _check_pair("goal", self.goal))
         if self.start is not None and not isinstance(self.start, StartRegion):
-            raise ValueError(
-                f"Expected `start` to be a StartRegion or None, actually: {self.start!r}"
-            )
+            raise ValueError(f"Expected `start` to be a StartRegion or None, actually: {self.start!r}")
         for i, a in enumerate(self.obstacles):
             for j in range(i + 1, len(self.obstacles)):
                 b = self.obstacles[j]
@@ -175,9 +172,7 @@ class Scenario:
     @cached_property
     def centers(self) -> np.ndarray:
         """Obstacle centres, shape ``(n, 2)`` [m]."""
-        return _frozen(
-            np.array([o.center for o in self.obstacles], dtype=np.float64).reshape(-1, 2)
-        )
+        return _frozen(np.array([o.center for o in self.obstacles], dtype=np.float64).reshape(-1, 2))
 
     @cached_property
     def safety_distances(self) -> np.ndarray:
@@ -193,8 +188,7 @@ class Scenario:
     def rows(self) -> tuple[tuple[float, float, float, float], ...]:
         """``(ξ_i, ψ_i, ρ_i, R_i)`` as plain floats, for the one-robot hot path."""
         return tuple(
-            (o.center[0], o.center[1], o.safety_distance, o.release_distance)
-            for o in self.obstacles
+            (o.center[0], o.center[1], o.safety_distance, o.release_distance) for o in self.obstacles
         )
 
     def sample(self, rng: np.random.Generator) -> Scenario:
@@ -208,19 +202,7 @@ class Scenario:
                 f"Scenario {self.name!r} has no start distribution (`start` is None); "
                 'pass the start through reset(options={"state": (x, y, theta)})'
             )
-        region = self.start
-        for _ in range(_MAX_START_DRAWS):
-            r = rng.uniform(*region.radius)
-            phi = rng.uniform(*region.bearing)
-            theta = rng.uniform(*region.heading)
-            x = self.goal[0] + r * math.cos(phi)
-            y = self.goal[1] + r * math.sin(phi)
-            if all(math.hypot(x - cx, y - cy) >= big_r for cx, cy, _, big_r in self.rows):
-                return np.array([x, y, theta], dtype=np.float64)
-        raise ValueError(
-            f"Expected `start` of scenario {self.name!r} to reach outside the release disks, "
-            f"actually: {_MAX_START_DRAWS} draws from {region!r} all fell inside one"
-        )
+        return sample_starts(rng, self.start, LayoutBatch.from_scenarios([self]))[0]
 
     def check_state(self, state: Any, *, name: str = "state") -> np.ndarray:
         """``state`` as a float array ``(x, y, θ)``, if finite and outside every safety disk."""
@@ -247,6 +229,104 @@ def _frozen(array: np.ndarray) -> np.ndarray:
     return array
 
 
+FAR = 1e9
+"""[m] Where padding obstacles sit: with ρ = R = 0 there, they change no output."""
+
+
+@dataclass(frozen=True)
+class LayoutBatch:
+    """The layouts of ``n`` robots as padded arrays, for the vectorised paths.
+
+    ``goals`` ``(n, 2)``, ``centers`` ``(n, m, 2)``, ``safety_distances`` and
+    ``release_distances`` ``(n, m)``; robots with fewer than ``m`` obstacles are padded with
+    inert ones (centre at :data:`FAR`, ``ρ = R = 0``). The arrays are stored in Fortran order
+    (robot index fastest), so that a column is contiguous and a minimum over the obstacles is
+    vectorised over the robots: 25 times faster than over C-ordered rows at ``n = 8192``.
+    """
+
+    goals: np.ndarray
+    centers: np.ndarray
+    safety_distances: np.ndarray
+    release_distances: np.ndarray
+
+    @classmethod
+    def empty(cls, n: int, m: int) -> LayoutBatch:
+        return cls(
+            np.zeros((n, 2), order="F"),
+            np.full((n, m, 2), FAR, order="F"),
+            np.zeros((n, m), order="F"),
+            np.zeros((n, m), order="F"),
+        )
+
+    def tile(self, n: int) -> LayoutBatch:
+        """The first layout, repeated for ``n`` robots."""
+        batch = LayoutBatch.empty(n, self.centers.shape[1])
+        batch.goals[:] = self.goals[0]
+        batch.centers[:] = self.centers[0]
+        batch.safety_distances[:] = self.safety_distances[0]
+        batch.release_distances[:] = self.release_distances[0]
+        return batch
+
+    @classmethod
+    def from_scenarios(cls, scenarios: list[Scenario], m: int | None = None) -> LayoutBatch:
+        """Pack ``scenarios`` into ``m`` obstacle slots (default: as many as the largest has)."""
+        m = max((len(s.obstacles) for s in scenarios), default=0) if m is None else m
+        batch = cls.empty(len(scenarios), m)
+        for i, scenario in enumerate(scenarios):
+            k = len(scenario.obstacles)
+            if k > m:
+                raise ValueError(f"Scenario {scenario.name!r} has {k} obstacles, more than {m} slots")
+            batch.goals[i] = scenario.goal
+            batch.centers[i, :k] = scenario.centers
+            batch.safety_distances[i, :k] = scenario.safety_distances
+            batch.release_distances[i, :k] = scenario.release_distances
+        return batch
+
+    def scenario(self, i: int, *, start: StartRegion | None = None, name: str = "custom") -> Scenario:
+        """Robot ``i``'s layout as a :class:`Scenario` (validated)."""
+        real = self.safety_distances[i] > 0.0
+        obstacles = tuple(
+            Obstacle((float(c[0]), float(c[1])), float(rho), float(big_r))
+            for c, rho, big_r in zip(
+                self.centers[i][real],
+                self.safety_distances[i][real],
+                self.release_distances[i][real],
+            )
+        )
+        goal = (float(self.goals[i, 0]), float(self.goals[i, 1]))
+        return Scenario(obstacles=obstacles, goal=goal, start=start, name=name)
+
+
+def sample_starts(rng: np.random.Generator, region: StartRegion, layouts: LayoutBatch) -> np.ndarray:
+    """One start ``(x, y, θ)`` per layout from ``region`` about its goal, outside every release disk.
+
+    Draws for all robots at once and redraws only those that fell inside a disk; with one layout
+    this is exactly :meth:`Scenario.sample_start`.
+    """
+    n = len(layouts.goals)
+    starts = np.empty((n, 3))
+    pending = np.arange(n)
+    for _ in range(_MAX_START_DRAWS):
+        m = len(pending)
+        r = rng.uniform(*region.radius, size=m)
+        phi = rng.uniform(*region.bearing, size=m)
+        theta = rng.uniform(*region.heading, size=m)
+        goals = layouts.goals[pending]
+        x = goals[:, 0] + r * np.cos(phi)
+        y = goals[:, 1] + r * np.sin(phi)
+        centers = layouts.centers[pending]
+        distance = np.hypot(centers[..., 0] - x[:, None], centers[..., 1] - y[:, None])
+        ok = np.all(distance >= layouts.release_distances[pending], axis=1)
+        starts[pending[ok]] = np.stack([x[ok], y[ok], theta[ok]], axis=-1)
+        pending = pending[~ok]
+        if len(pending) == 0:
+            return starts
+    raise ValueError(
+        "Expected `start` to reach outside the release disks, actually: "
+        f"{_MAX_START_DRAWS} draws from {region!r} all fell inside one"
+    )
+
+
 def paper_scenario() -> Scenario:
     """The paper's simulation: one obstacle at (0.5, 0.5), ρ = 0.5, R = 0.55, goal at the origin.
 
@@ -257,9 +337,7 @@ def paper_scenario() -> Scenario:
     return Scenario(
         obstacles=(Obstacle(center=(0.5, 0.5), safety_distance=0.5, release_distance=0.55),),
         goal=(0.0, 0.0),
-        start=StartRegion(
-            radius=(1.5, 2.5), bearing=(math.pi / 4 - math.pi / 3, math.pi / 4 + math.pi / 3)
-        ),
+        start=StartRegion(radius=(1.5, 2.5), bearing=(math.pi / 4 - math.pi / 3, math.pi / 4 + math.pi / 3)),
         name="paper",
     )
 
@@ -303,48 +381,60 @@ class ClutterGenerator:
             )
         _check_finite("arena_radius", self.arena_radius)
         if self.arena_radius <= 0.0:
-            raise ValueError(
-                f"Expected `arena_radius` to be positive, actually: {self.arena_radius}"
-            )
+            raise ValueError(f"Expected `arena_radius` to be positive, actually: {self.arena_radius}")
         _check_range("safety_distance", self.safety_distance, positive=True)
         _check_finite("release_ratio", self.release_ratio)
         if self.release_ratio <= 1.0:
-            raise ValueError(
-                f"Expected `release_ratio` to exceed 1, actually: {self.release_ratio}"
-            )
+            raise ValueError(f"Expected `release_ratio` to exceed 1, actually: {self.release_ratio}")
         _check_finite("min_gap", self.min_gap)
         if self.min_gap < 0.0:
             raise ValueError(f"Expected `min_gap` to be non-negative, actually: {self.min_gap}")
         _check_range("start_radius", self.start_radius, positive=True)
         _check_pair("goal", self.goal)
 
+    @property
+    def start_region(self) -> StartRegion:
+        """Where starts are drawn: the annulus ``start_radius`` about the goal."""
+        return StartRegion(radius=self.start_radius)
+
     def sample(self, rng: np.random.Generator) -> Scenario:
         """Draw a layout and wrap it as a :class:`Scenario` with the annulus start region."""
+        return self.sample_batch(rng, 1).scenario(0, start=self.start_region, name=self.name)
+
+    def sample_batch(self, rng: np.random.Generator, n: int) -> LayoutBatch:
+        """Draw ``n`` layouts at once, padded to ``n_obstacles[1]`` slots.
+
+        Each draw round proposes one obstacle to every layout still short of its drawn count,
+        and keeps it if it clears the goal and the obstacles already placed; after ``max_draws``
+        rounds a layout keeps what it has. With ``n = 1`` this is :meth:`sample`.
+        """
         n_min, n_max = int(self.n_obstacles[0]), int(self.n_obstacles[1])
-        target = int(rng.integers(n_min, n_max + 1))
-        gx, gy = float(self.goal[0]), float(self.goal[1])
-        placed: list[Obstacle] = []
+        targets = rng.integers(n_min, n_max + 1, size=n)
+        batch = LayoutBatch.empty(n, n_max)
+        batch.goals[:] = self.goal
+        count = np.zeros(n, dtype=np.int64)
         for _ in range(self.max_draws):
-            if len(placed) == target:
+            pending = np.flatnonzero(count < targets)
+            m = len(pending)
+            if m == 0:
                 break
-            rho = rng.uniform(*self.safety_distance)
+            rho = rng.uniform(*self.safety_distance, size=m)
             big_r = self.release_ratio * rho
-            radius = self.arena_radius * math.sqrt(rng.uniform())
-            angle = rng.uniform(-math.pi, math.pi)
-            cx, cy = gx + radius * math.cos(angle), gy + radius * math.sin(angle)
-            if math.hypot(cx - gx, cy - gy) <= big_r + self.min_gap:
-                continue
-            if all(
-                math.dist((cx, cy), o.center) > big_r + o.release_distance + self.min_gap
-                for o in placed
-            ):
-                placed.append(Obstacle((cx, cy), rho, big_r))
-        return Scenario(
-            obstacles=tuple(placed),
-            goal=(gx, gy),
-            start=StartRegion(radius=self.start_radius),
-            name=self.name,
-        )
+            radius = self.arena_radius * np.sqrt(rng.uniform(size=m))
+            angle = rng.uniform(-math.pi, math.pi, size=m)
+            cx = self.goal[0] + radius * np.cos(angle)
+            cy = self.goal[1] + radius * np.sin(angle)
+            ok = np.hypot(cx - self.goal[0], cy - self.goal[1]) > big_r + self.min_gap
+            placed = batch.centers[pending]
+            gaps = np.hypot(placed[..., 0] - cx[:, None], placed[..., 1] - cy[:, None])
+            needed = big_r[:, None] + batch.release_distances[pending] + self.min_gap
+            ok &= np.all(gaps > needed, axis=1)
+            rows, slots = pending[ok], count[pending[ok]]
+            batch.centers[rows, slots] = np.stack([cx[ok], cy[ok]], axis=-1)
+            batch.safety_distances[rows, slots] = rho[ok]
+            batch.release_distances[rows, slots] = big_r[ok]
+            count[rows] += 1
+        return batch
 
 
 SCENARIO_NAMES = ("paper", "clutter")

@@ -28,9 +28,7 @@ def _in_x2(outputs: SafetyOutputs) -> bool:
     return outputs.in_x2
 
 
-class SupervisorWrapper(
-    gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray], RecordConstructorArgs
-):
+class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray], RecordConstructorArgs):
     """Runs the switching supervisor of paper eq. (9) around ``MultigoalUnicycleEnv``.
 
     The action given to :meth:`step` is the *nominal* one, from whoever acts: the analytic
@@ -79,8 +77,7 @@ class SupervisorWrapper(
         gym.Wrapper.__init__(self, env)
         if not isinstance(env.unwrapped, MultigoalUnicycleEnv):
             raise TypeError(
-                "SupervisorWrapper wraps a MultigoalUnicycleEnv, actually: "
-                f"{type(env.unwrapped).__name__}"
+                f"SupervisorWrapper wraps a MultigoalUnicycleEnv, actually: {type(env.unwrapped).__name__}"
             )
         if trigger not in TRIGGERS:
             raise ValueError(f"Expected `trigger` in {TRIGGERS}, actually: {trigger!r}")
@@ -90,8 +87,7 @@ class SupervisorWrapper(
             or (not (math.isfinite(override_penalty) and override_penalty >= 0.0))
         ):
             raise ValueError(
-                "Expected `override_penalty` to be finite and non-negative, actually: "
-                f"{override_penalty!r}"
+                f"Expected `override_penalty` to be finite and non-negative, actually: {override_penalty!r}"
             )
         if safe_controller is None:
             safe_controller = ObstacleAvoider()
@@ -136,15 +132,13 @@ class SupervisorWrapper(
         info["dwell_time"] = self.supervisor.dwell_time
         return obs, info
 
-    def step(
-        self, action: np.ndarray
-    ) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         base = self._base
-        nominal = read_action(action)
+        nominal_action = np.array(read_action(action), dtype=np.float32)
         outputs = base.outputs
         lookahead = None
         if self.trigger == "predictive":
-            lookahead_state = base.predict_state(nominal)
+            lookahead_state = base.predict_state(nominal_action)
             lookahead = base.outputs_at(lookahead_state)
         supervisor = self.supervisor
         count_before = supervisor.switch_count
@@ -154,7 +148,7 @@ class SupervisorWrapper(
             trigger_state = state if lookahead is None or not outputs.in_x2 else lookahead_state
             self.safe_controller.reset(state, base.scenario, trigger_state=trigger_state)
         if mode == NOMINAL:
-            applied = np.array(nominal, dtype=np.float32)
+            applied = nominal_action
         else:
             v, omega = self.safe_controller.act(base.state, base.scenario)
             applied = base.action_scaling.to_action(v, omega)
@@ -164,8 +158,8 @@ class SupervisorWrapper(
             reward = float(reward) - self.override_penalty
         info["supervisor_mode"] = mode
         info["overridden"] = overridden
-        info["nominal_action"] = np.array(nominal, dtype=np.float32)
-        info["applied_action"] = applied
+        info["nominal_action"] = nominal_action
+        info["applied_action"] = applied.copy() if mode == NOMINAL else applied
         info["switches"] = supervisor.switch_count - count_before
         info["switch_count"] = supervisor.switch_count
         info["dwell_time"] = supervisor.dwell_time

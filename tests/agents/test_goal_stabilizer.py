@@ -53,9 +53,7 @@ def test_goal_need_not_be_the_origin():
 @given(x=coords, y=coords, theta=angles)
 def test_batch_law_equals_scalar_law(x, y, theta):
     scalar = goal_stabilizer_law(x, y, theta, 0.5, -0.5, 5.0, 1 / 3)
-    array = goal_stabilizer_law(
-        np.array([x]), np.array([y]), np.array([theta]), 0.5, -0.5, 5.0, 1 / 3
-    )
+    array = goal_stabilizer_law(np.array([x]), np.array([y]), np.array([theta]), 0.5, -0.5, 5.0, 1 / 3)
     assert (array[0][0], array[1][0]) == pytest.approx(scalar, abs=1e-12)
 
 

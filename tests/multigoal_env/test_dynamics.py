@@ -81,8 +81,10 @@ def test_step_batch_equals_single_path(states, data):
     batch = step(np.array(states), v, omega, 0.05)
     for i, (x, y, theta) in enumerate(states):
         single = flow(x, y, theta, float(v[i]), float(omega[i]), 0.05)
-        np.testing.assert_array_equal(batch[i], single)
-        np.testing.assert_array_equal(step(np.array(states[i]), v[i], omega[i], 0.05), single)
+        np.testing.assert_allclose(batch[i], single, rtol=1e-14, atol=1e-14)
+        np.testing.assert_allclose(
+            step(np.array(states[i]), v[i], omega[i], 0.05), single, rtol=1e-14, atol=1e-14
+        )
 
 
 def test_step_broadcasts_scalar_inputs():

@@ -44,9 +44,7 @@ def test_make_with_module_prefix_needs_no_prior_import():
         "obs, info = env.reset(seed=0)\n"
         "print(obs.shape)\n"
     )
-    result = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True
-    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert result.stdout.strip() == "(23,)"
 
 
@@ -331,7 +329,5 @@ def test_missing_pygame_says_what_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "pygame", None)
     env = gym.make("MultigoalUnicycle-v0", render_mode="rgb_array")
     env.reset(seed=0)
-    with pytest.raises(
-        DependencyNotInstalled, match=re.escape('pip install "multigoal-unicycle[render]"')
-    ):
+    with pytest.raises(DependencyNotInstalled, match=re.escape('pip install "multigoal-unicycle[render]"')):
         env.render()

@@ -16,7 +16,7 @@ from multigoal_env.observation import (
     make_observation_space,
     observation_size,
 )
-from multigoal_env.outputs import distances_at, outputs_at
+from multigoal_env.outputs import distances_at, obstacle_distances, outputs_at
 from multigoal_env.scenario import ClutterGenerator, paper_scenario
 
 coords = st.floats(-4.0, 4.0, allow_nan=False)
@@ -26,9 +26,7 @@ angles = st.floats(-math.pi, math.pi, allow_nan=False)
 def observe(x, y, theta, scenario, k=3, obs_range=10.0):
     distances = distances_at(x, y, scenario.rows)
     out = outputs_at(x, y, scenario.goal, scenario.rows, distances)
-    obs = encode_at(
-        x, y, theta, scenario.goal, scenario.rows, distances, out.y1, out.y2, k, obs_range
-    )
+    obs = encode_at(x, y, theta, scenario.goal, scenario.rows, distances, out.y1, out.y2, k, obs_range)
     return obs, out
 
 
@@ -38,9 +36,7 @@ def test_layout_by_hand_on_the_paper_scenario():
     assert obs.dtype == np.float32 and obs.shape == (observation_size(3),) == (23,)
     np.testing.assert_allclose(obs[:8], [2.0, 0.0, -1.0, 0.0, 2.0, 0.0, 2.0, out.y2], atol=1e-6)
     # Obstacle centre (0.5, 0.5): 1.5 m ahead and 0.5 m to the right (negative left).
-    np.testing.assert_allclose(
-        obs[8:13], [1.5, -0.5, 0.5, 0.55, math.hypot(1.5, 0.5) - 0.5], atol=1e-6
-    )
+    np.testing.assert_allclose(obs[8:13], [1.5, -0.5, 0.5, 0.55, math.hypot(1.5, 0.5) - 0.5], atol=1e-6)
     np.testing.assert_array_equal(obs[13:], [0, 0, 0, 0, 20.0] * 2)
 
 
@@ -92,10 +88,11 @@ def test_batch_encoder_equals_single_encoder(points, seed):
         singles.append(obs)
         y1.append(out.y1)
         y2.append(out.y2)
+    centers = np.broadcast_to(centers, (n, *centers.shape))
     batch = encode_batch(
-        states, np.broadcast_to(scenario.goal, (n, 2)), np.broadcast_to(centers, (n, *centers.shape)),
+        states, np.broadcast_to(scenario.goal, (n, 2)), centers,
         np.broadcast_to(rho, (n, len(rho))), np.broadcast_to(big_r, (n, len(rho))),
-        np.array(y1), np.array(y2), 4, 10.0,
+        obstacle_distances(states[:, :2], centers), np.array(y1), np.array(y2), 4, 10.0,
     )  # fmt: skip
     np.testing.assert_allclose(batch, np.array(singles), atol=2e-6)
 
@@ -111,8 +108,6 @@ def test_batch_decode_keeps_padding():
 def test_decode_rejects_a_foreign_vector():
     with pytest.raises(
         ValueError,
-        match=re.escape(
-            "Expected an observation of shape (8 + 5K,) or (n, 8 + 5K), actually: (7,)"
-        ),
+        match=re.escape("Expected an observation of shape (8 + 5K,) or (n, 8 + 5K), actually: (7,)"),
     ):
         decode(np.zeros(7))

@@ -70,9 +70,7 @@ def test_x1_is_inside_x2_and_violation_is_outside(x, y):
     assert out.violation_depth == max(0.0, -out.clearance)
 
 
-@given(
-    seed=st.integers(0, 10_000), points=st.lists(st.tuples(coords, coords), min_size=1, max_size=30)
-)
+@given(seed=st.integers(0, 10_000), points=st.lists(st.tuples(coords, coords), min_size=1, max_size=30))
 def test_scalar_and_batch_kernels_agree(seed, points):
     scenario = ClutterGenerator().sample(np.random.default_rng(seed))
     positions = np.array(points)
@@ -91,9 +89,7 @@ def test_padded_obstacles_change_nothing(points):
     positions = np.array(points)
     n = len(points)
     goal = np.zeros((n, 2))
-    plain = batch_outputs(
-        positions, goal, PAPER.centers, PAPER.safety_distances, PAPER.release_distances
-    )
+    plain = batch_outputs(positions, goal, PAPER.centers, PAPER.safety_distances, PAPER.release_distances)
     centers = np.broadcast_to(np.array([[0.5, 0.5], [1e9, 1e9]]), (n, 2, 2))
     padded = batch_outputs(positions, goal, centers, np.array([0.5, 0.0]), np.array([0.55, 0.0]))
     for name in plain._fields:

@@ -66,9 +66,7 @@ def test_scenario_rejects_nan_goal():
 
 
 def test_scenario_rejects_non_obstacles():
-    with pytest.raises(
-        ValueError, match=re.escape("Expected `obstacles` to be a tuple of Obstacle")
-    ):
+    with pytest.raises(ValueError, match=re.escape("Expected `obstacles` to be a tuple of Obstacle")):
         Scenario(obstacles=[Obstacle((3.0, 0.0), 0.5, 0.6)])
 
 
@@ -111,9 +109,7 @@ def test_paper_starts_mostly_head_through_the_obstacle():
     rng = np.random.default_rng(0)
     (obstacle,) = scenario.obstacles
     starts = [scenario.sample_start(rng) for _ in range(2000)]
-    crossing = np.mean(
-        [_segment_crosses_disk(s[:2], scenario.goal, obstacle.center, 0.5) for s in starts]
-    )
+    crossing = np.mean([_segment_crosses_disk(s[:2], scenario.goal, obstacle.center, 0.5) for s in starts])
     assert crossing >= 0.5, crossing
     assert crossing < 0.95, crossing  # and some starts have a free line, for comparison
     for s in starts:

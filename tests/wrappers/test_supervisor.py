@@ -129,7 +129,5 @@ def test_dwell_time_is_validated(value):
 
 
 def test_predicates_must_be_callable():
-    with pytest.raises(
-        ValueError, match=re.escape("Expected `in_inner` to be callable, actually: 1")
-    ):
+    with pytest.raises(ValueError, match=re.escape("Expected `in_inner` to be callable, actually: 1")):
         Supervisor(in_inner=1, in_outer=lambda x: True, dwell_time=0.0)

@@ -1,0 +1,105 @@
+"""Timing environments side by side: what ``python -m benchmarks.throughput`` prints.
+
+Every case runs the same loop: random actions (drawn once, before timing), autoreset on episode
+end. Cases are interleaved round by round, so that the machine's load falls on all of them alike,
+and each is scored by its best round (as ``timeit`` does: the least disturbed measurement).
+"""
+
+from __future__ import annotations
+
+import gc
+import time
+import tracemalloc
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+
+__all__ = ["Case", "Measurement", "measure", "peak_memory"]
+
+
+@dataclass(frozen=True)
+class Case:
+    """One environment to time.
+
+    :param name: the row label.
+    :param make: builds the environment (single ``gym.Env`` or ``gym.vector.VectorEnv``).
+    :param steps: ``step`` calls per round.
+    """
+
+    name: str
+    make: Callable[[], Any]
+    steps: int
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """The rounds of one case: seconds per ``step`` call, and robots per call."""
+
+    name: str
+    batch: int
+    seconds_per_call: tuple[float, ...]
+
+    @property
+    def best(self) -> float:
+        return min(self.seconds_per_call)
+
+    @property
+    def steps_per_second(self) -> float:
+        """Environment steps (robots × calls) per second, in the best round."""
+        return self.batch / self.best
+
+
+class _Runner:
+    def __init__(self, case: Case, seed: int) -> None:
+        self.case = case
+        self.env = case.make()
+        self.vector = isinstance(self.env, gym.vector.VectorEnv)
+        self.batch = self.env.num_envs if self.vector else 1
+        space = self.env.action_space
+        space.seed(seed)
+        self.actions = [space.sample() for _ in range(min(case.steps, 256))]
+        self.env.reset(seed=seed)
+
+    def run(self, steps: int) -> float:
+        env, actions, vector = self.env, self.actions, self.vector
+        n = len(actions)
+        start = time.perf_counter()
+        for k in range(steps):
+            _, _, terminated, truncated, _ = env.step(actions[k % n])
+            if not vector and (terminated or truncated):
+                env.reset()
+        return (time.perf_counter() - start) / steps
+
+
+def measure(cases: list[Case], *, rounds: int = 5, seed: int = 0, warmup: int = 20) -> list[Measurement]:
+    """Time every case over ``rounds`` interleaved rounds."""
+    runners = [_Runner(case, seed) for case in cases]
+    for runner in runners:
+        runner.run(warmup)
+    times: list[list[float]] = [[] for _ in runners]
+    for _ in range(rounds):
+        for runner, record in zip(runners, times):
+            gc.collect()
+            record.append(runner.run(runner.case.steps))
+    for runner in runners:
+        runner.env.close()
+    return [
+        Measurement(runner.case.name, runner.batch, tuple(record)) for runner, record in zip(runners, times)
+    ]
+
+
+def peak_memory(case: Case, *, seed: int = 0) -> int:
+    """Peak bytes allocated (Python and NumPy, by ``tracemalloc``) while building and stepping
+    ``case``'s environment for ``case.steps`` calls."""
+    gc.collect()
+    tracemalloc.start()
+    try:
+        runner = _Runner(case, seed)
+        runner.run(case.steps)
+        runner.env.close()
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    return peak

@@ -1,0 +1,125 @@
+"""The batched supervisor: the single wrapper's semantics, robot by robot."""
+
+import re
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import multigoal_env
+from agents import GoalStabilizer
+from multigoal_env import MultigoalUnicycleVectorEnv
+from wrappers import SupervisorWrapper, VectorSupervisorWrapper
+
+ENV_IDS = list(multigoal_env.ENV_IDS)
+
+
+def adversarial(obs):
+    """Full speed at the nearest obstacle: the first observed slot (ahead, left)."""
+    ahead, left = obs[..., 8], obs[..., 9]
+    turn = np.clip(np.arctan2(left, ahead) * 5.0 / (6 * np.pi), -1, 1)
+    return np.stack([np.ones_like(turn), turn], axis=-1).astype(np.float32)
+
+
+@pytest.mark.parametrize("trigger", ["predictive", "reactive"])
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("policy", ["goal", "adversarial", "random"])
+def test_same_modes_actions_and_switches_as_single_wrappers(env_id, trigger, policy):
+    n, seed = 8, 100
+    vec = VectorSupervisorWrapper(gym.make_vec(env_id, num_envs=n), trigger=trigger)
+    singles = [SupervisorWrapper(gym.make(env_id), trigger=trigger) for _ in range(n)]
+    obs, info = vec.reset(seed=seed)
+    for i, env in enumerate(singles):
+        _, single_info = env.reset(seed=seed + i)
+        assert info["supervisor_mode"][i] == single_info["supervisor_mode"]
+        assert info["dwell_time"][i] == pytest.approx(single_info["dwell_time"])
+    rng = np.random.default_rng(3)
+    goal = GoalStabilizer()
+    alive = np.ones(n, dtype=bool)
+    switched = 0
+    for _ in range(200):
+        if policy == "goal":
+            actions = goal.predict(obs)[0]
+        elif policy == "adversarial":
+            actions = adversarial(obs)
+        else:
+            actions = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+        obs, rewards, terminated, truncated, info = vec.step(actions)
+        for i, env in enumerate(singles):
+            if not alive[i]:
+                continue
+            _, r, term, trunc, s = env.step(actions[i])
+            assert info["supervisor_mode"][i] == s["supervisor_mode"]
+            assert info["switches"][i] == s["switches"]
+            assert info["switch_count"][i] == s["switch_count"]
+            assert info["overridden"][i] == s["overridden"]
+            np.testing.assert_allclose(info["applied_action"][i], s["applied_action"], atol=1e-6)
+            assert rewards[i] == pytest.approx(r, abs=1e-9)
+            switched += s["switches"]
+            alive[i] = not (term or trunc)
+        if not alive.any():
+            break
+    assert switched > 0  # the comparison saw switches
+
+
+def test_override_penalty_and_info_arrays():
+    plain = VectorSupervisorWrapper(gym.make_vec("MultigoalUnicycle-v0", num_envs=4))
+    penalised = VectorSupervisorWrapper(
+        gym.make_vec("MultigoalUnicycle-v0", num_envs=4), override_penalty=0.3
+    )
+    for env in (plain, penalised):
+        env.reset(seed=0)
+    for _ in range(60):
+        obs = plain.unwrapped._observe()
+        actions = adversarial(obs)
+        _, r_plain, _, _, info = plain.step(actions)
+        _, r_pen, _, _, _ = penalised.step(actions)
+        np.testing.assert_allclose(r_pen, r_plain - 0.3 * info["overridden"])
+    assert info["nominal_action"].shape == (4, 2) and info["_supervisor_mode"].all()
+
+
+def test_a_robot_that_restarts_starts_the_supervisor_afresh():
+    vec = VectorSupervisorWrapper(MultigoalUnicycleVectorEnv(3, max_episode_steps=40))
+    obs, _ = vec.reset(seed=0)
+    for _ in range(41):
+        obs, _, _, _, info = vec.step(adversarial(obs))
+    np.testing.assert_array_equal(info["switch_count"], 0)
+    np.testing.assert_array_equal(info["supervisor_mode"], 1)
+    np.testing.assert_array_equal(info["time"], 0.0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        (
+            {"trigger": "soon"},
+            ValueError,
+            "Expected `trigger` in ('predictive', 'reactive'), actually: 'soon'",
+        ),
+        (
+            {"dwell_time": -1.0},
+            ValueError,
+            "Expected `dwell_time` to be finite and non-negative, actually: -1.0",
+        ),
+        (
+            {"override_penalty": float("nan")},
+            ValueError,
+            "Expected `override_penalty` to be finite and non-negative, actually: nan",
+        ),
+        (
+            {"safe_controller": GoalStabilizer()},
+            ValueError,
+            "Expected `safe_controller` to be an ObstacleAvoider",
+        ),
+    ],
+)
+def test_bad_arguments(kwargs, error, message):
+    with pytest.raises(error, match=re.escape(message)):
+        VectorSupervisorWrapper(MultigoalUnicycleVectorEnv(2), **kwargs)
+
+
+def test_wraps_only_the_native_vector_env():
+    with pytest.raises(
+        TypeError, match=re.escape("VectorSupervisorWrapper wraps a MultigoalUnicycleVectorEnv")
+    ):
+        VectorSupervisorWrapper(gym.make_vec("MultigoalUnicycle-v0", num_envs=2, vectorization_mode="sync"))
