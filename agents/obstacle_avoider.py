@@ -11,6 +11,7 @@ from agents.policy import AnalyticPolicy, check_fraction, check_gain
 from multigoal_env.action import ActionScaling
 from multigoal_env.mathops import ops_for
 from multigoal_env.observation import ObservedState
+from multigoal_env.validation import is_real
 
 __all__ = ["ObstacleAvoider", "obstacle_avoider_law", "outward_target", "target_point"]
 
@@ -170,7 +171,7 @@ class ObstacleAvoider(AnalyticPolicy):
         super().__init__(scaling=scaling)
         self.k2 = check_gain("k2", k2)
         self.epsilon = check_fraction("epsilon", epsilon)
-        if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not 0.0 < margin <= 1.0:
+        if not (is_real(margin) and 0.0 < margin <= 1.0):
             raise ValueError(f"Expected `margin` in (0, 1], actually: {margin!r}")
         self.margin = float(margin)
         self.min_angle = 1.5 * self.epsilon * math.pi

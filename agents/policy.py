@@ -2,31 +2,25 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
 from multigoal_env.action import ActionScaling
 from multigoal_env.observation import ObservedState, decode
+from multigoal_env.validation import is_real, positive
 
 __all__ = ["AnalyticPolicy", "check_fraction", "check_gain"]
 
 
 def check_gain(name: str, value: Any) -> float:
     """A gain: positive and finite."""
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, (int, float))
-        or not (math.isfinite(value) and value > 0.0)
-    ):
-        raise ValueError(f"Expected `{name}` to be positive and finite, actually: {value!r}")
-    return float(value)
+    return positive(name, value)
 
 
 def check_fraction(name: str, value: Any) -> float:
     """A fraction of π in the open interval (0, 0.5), as the paper's κ and ε."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 < value < 0.5:
+    if not (is_real(value) and 0.0 < value < 0.5):
         raise ValueError(f"Expected `{name}` in the open interval (0, 0.5), actually: {value!r}")
     return float(value)
 

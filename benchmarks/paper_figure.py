@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from agents import GoalStabilizer
-from benchmarks.rollouts import Trajectory, record_episode
+from agents.evaluation import Trajectory, record_episode
 from multigoal_env import MultigoalUnicycleEnv, Scenario
 from wrappers import TRIGGERS, SupervisorWrapper
 

@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from multigoal_env.validation import positive
+
 __all__ = ["DEFAULT_MAX_SPEED", "DEFAULT_MAX_TURN_RATE", "ActionScaling", "read_action"]
 
 DEFAULT_MAX_SPEED = 3.0
@@ -56,14 +58,8 @@ class ActionScaling:
     max_turn_rate: float = DEFAULT_MAX_TURN_RATE
 
     def __post_init__(self) -> None:
-        for name in ("max_speed", "max_turn_rate"):
-            value = getattr(self, name)
-            if (
-                isinstance(value, bool)
-                or not isinstance(value, (int, float))
-                or not (math.isfinite(value) and value > 0.0)
-            ):
-                raise ValueError(f"Expected `{name}` to be positive and finite, actually: {value!r}")
+        positive("max_speed", self.max_speed)
+        positive("max_turn_rate", self.max_turn_rate)
 
     def inputs(self, action: Any) -> tuple[float, float]:
         """``(v, ω)`` for one action (validated and clipped)."""

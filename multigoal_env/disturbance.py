@@ -11,11 +11,12 @@ bound of Theorem 1's set of disturbances.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from multigoal_env.validation import non_negative
 
 __all__ = ["ConstantBiasDisturbance", "Disturbance", "UniformDisturbance"]
 
@@ -28,14 +29,8 @@ class Disturbance:
     turn_rate: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("speed", "turn_rate"):
-            value = getattr(self, name)
-            if (
-                isinstance(value, bool)
-                or not isinstance(value, (int, float))
-                or not (math.isfinite(value) and value >= 0.0)
-            ):
-                raise ValueError(f"Expected `{name}` to be a finite non-negative bound, actually: {value!r}")
+        non_negative("speed", self.speed)
+        non_negative("turn_rate", self.turn_rate)
 
     def start(self, rng: np.random.Generator, n: int | None = None) -> Any:
         """What the model keeps for one episode (``n`` episodes when ``n`` is given)."""

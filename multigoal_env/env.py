@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar, SupportsFloat
 
 import gymnasium as gym
@@ -22,30 +21,11 @@ from multigoal_env.observation import encode_at, make_observation_space
 from multigoal_env.outputs import SafetyOutputs, distances_at, outputs_at
 from multigoal_env.scenario import Scenario, ScenarioSource, make_scenario
 from multigoal_env.task import Task
+from multigoal_env.validation import positive, positive_int
 
 __all__ = ["MultigoalUnicycleEnv"]
 
 _RESET_OPTIONS = ("state",)
-
-
-def _positive(name: str, value: Any) -> float:
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, (int, float))
-        or not (math.isfinite(value) and value > 0.0)
-    ):
-        raise ValueError(f"Expected `{name}` to be positive and finite, actually: {value!r}")
-    return float(value)
-
-
-def _non_negative(name: str, value: Any) -> float:
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, (int, float))
-        or not (math.isfinite(value) and value >= 0.0)
-    ):
-        raise ValueError(f"Expected `{name}` to be non-negative and finite, actually: {value!r}")
-    return float(value)
 
 
 class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -177,7 +157,7 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
                 f"sample(rng) -> Scenario, actually: {scenario!r}"
             )
         self.scenario_source: ScenarioSource = scenario
-        self.dt = _positive("dt", dt)
+        self.dt = positive("dt", dt)
         self.action_scaling = ActionScaling(max_speed=max_speed, max_turn_rate=max_turn_rate)
         self.task = Task(
             goal_tolerance=goal_tolerance,
@@ -187,17 +167,8 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
             violation_penalty=violation_penalty,
             time_penalty=time_penalty,
         )
-        if (
-            isinstance(n_observed_obstacles, bool)
-            or not isinstance(n_observed_obstacles, (int, np.integer))
-            or n_observed_obstacles < 1
-        ):
-            raise ValueError(
-                "Expected `n_observed_obstacles` to be a positive integer, actually: "
-                f"{n_observed_obstacles!r}"
-            )
-        self.n_observed_obstacles = int(n_observed_obstacles)
-        self.observation_range = _positive("observation_range", observation_range)
+        self.n_observed_obstacles = positive_int("n_observed_obstacles", n_observed_obstacles)
+        self.observation_range = positive("observation_range", observation_range)
         if disturbance is not None and not isinstance(disturbance, Disturbance):
             raise ValueError(f"Expected `disturbance` to be a Disturbance or None, actually: {disturbance!r}")
         self.disturbance = disturbance

@@ -10,26 +10,14 @@ so the single and the vector environment share it.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
 from multigoal_env.mathops import ops_for
 from multigoal_env.outputs import SafetyOutputs
+from multigoal_env.validation import non_negative, positive
 
 __all__ = ["Task"]
-
-
-def _check(name: str, value: Any, *, positive: bool) -> None:
-    ok = (
-        not isinstance(value, bool)
-        and isinstance(value, (int, float))
-        and math.isfinite(value)
-        and (value > 0.0 if positive else value >= 0.0)
-    )
-    if not ok:
-        kind = "positive" if positive else "non-negative"
-        raise ValueError(f"Expected `{name}` to be {kind} and finite, actually: {value!r}")
 
 
 @dataclass(frozen=True)
@@ -52,13 +40,13 @@ class Task:
     time_penalty: float = 1.0
 
     def __post_init__(self) -> None:
-        _check("goal_tolerance", self.goal_tolerance, positive=True)
+        positive("goal_tolerance", self.goal_tolerance)
         if not isinstance(self.terminate_on_violation, bool):
             raise ValueError(
                 f"Expected `terminate_on_violation` to be a bool, actually: {self.terminate_on_violation!r}"
             )
         for name in ("progress_weight", "goal_bonus", "violation_penalty", "time_penalty"):
-            _check(name, getattr(self, name), positive=False)
+            non_negative(name, getattr(self, name))
 
     def success(self, y1: Any) -> Any:
         """The goal is reached: ``y1 <= goal_tolerance``."""

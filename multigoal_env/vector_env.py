@@ -23,6 +23,7 @@ from multigoal_env.scenario import (
     ScenarioSource,
     sample_starts,
 )
+from multigoal_env.validation import positive_int
 
 __all__ = ["MultigoalUnicycleVectorEnv"]
 
@@ -82,17 +83,9 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: None = None,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"Expected `num_envs` to be a positive integer, actually: {num_envs!r}")
-        if max_episode_steps is not None and (
-            isinstance(max_episode_steps, bool)
-            or not isinstance(max_episode_steps, (int, np.integer))
-            or max_episode_steps < 1
-        ):
-            raise ValueError(
-                "Expected `max_episode_steps` to be a positive integer or None, actually: "
-                f"{max_episode_steps!r}"
-            )
+        num_envs = positive_int("num_envs", num_envs)
+        if max_episode_steps is not None:
+            max_episode_steps = positive_int("max_episode_steps", max_episode_steps)
         try:
             autoreset_mode = AutoresetMode(autoreset_mode)
         except ValueError:

@@ -32,11 +32,11 @@ batch (arrays); :class:`Supervisor` wraps it with the predicates, the clock and 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import Any, Generic, NamedTuple, TypeVar
 
 from multigoal_env.mathops import ops_for
+from multigoal_env.validation import non_negative
 
 __all__ = ["NOMINAL", "SAFE", "Supervisor", "Transition", "transition"]
 
@@ -96,16 +96,6 @@ def transition(
     )
 
 
-def _check_dwell(value: Any) -> float:
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, (int, float))
-        or not (math.isfinite(value) and value >= 0.0)
-    ):
-        raise ValueError(f"Expected `dwell_time` to be finite and non-negative, actually: {value!r}")
-    return float(value)
-
-
 class Supervisor(Generic[State]):
     """The supervisor of eq. (9) for one system, with its record of switches.
 
@@ -149,7 +139,7 @@ class Supervisor(Generic[State]):
 
     @dwell_time.setter
     def dwell_time(self, value: float) -> None:
-        self._dwell_time = _check_dwell(value)
+        self._dwell_time = non_negative("dwell_time", value)
 
     def reset(self, state: State, time: float = 0.0) -> int:
         """The initial mode: 1 in :math:`X_1`, else 2. Clears the record."""

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -13,6 +12,7 @@ from agents.obstacle_avoider import ObstacleAvoider
 from multigoal_env.action import read_action
 from multigoal_env.env import MultigoalUnicycleEnv
 from multigoal_env.outputs import SafetyOutputs
+from multigoal_env.validation import non_negative
 from wrappers.supervisor import NOMINAL, SAFE, Supervisor
 
 __all__ = ["TRIGGERS", "SupervisorWrapper"]
@@ -81,14 +81,9 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
             )
         if trigger not in TRIGGERS:
             raise ValueError(f"Expected `trigger` in {TRIGGERS}, actually: {trigger!r}")
-        if (
-            isinstance(override_penalty, bool)
-            or not isinstance(override_penalty, (int, float))
-            or (not (math.isfinite(override_penalty) and override_penalty >= 0.0))
-        ):
-            raise ValueError(
-                f"Expected `override_penalty` to be finite and non-negative, actually: {override_penalty!r}"
-            )
+        override_penalty = non_negative("override_penalty", override_penalty)
+        if dwell_time is not None:
+            dwell_time = non_negative("dwell_time", dwell_time)
         if safe_controller is None:
             safe_controller = ObstacleAvoider()
         elif not (

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 from gymnasium.vector import VectorWrapper
 
 from agents.obstacle_avoider import ObstacleAvoider
+from multigoal_env.validation import non_negative
 from multigoal_env.vector_env import MultigoalUnicycleVectorEnv
 from wrappers.supervisor import NOMINAL, SAFE, transition
 from wrappers.supervisor_wrapper import TRIGGERS
@@ -51,20 +51,9 @@ class VectorSupervisorWrapper(VectorWrapper):
             )
         if trigger not in TRIGGERS:
             raise ValueError(f"Expected `trigger` in {TRIGGERS}, actually: {trigger!r}")
-        if (
-            isinstance(override_penalty, bool)
-            or not isinstance(override_penalty, (int, float))
-            or (not (math.isfinite(override_penalty) and override_penalty >= 0.0))
-        ):
-            raise ValueError(
-                f"Expected `override_penalty` to be finite and non-negative, actually: {override_penalty!r}"
-            )
-        if dwell_time is not None and (
-            isinstance(dwell_time, bool)
-            or not isinstance(dwell_time, (int, float))
-            or not (math.isfinite(dwell_time) and dwell_time >= 0.0)
-        ):
-            raise ValueError(f"Expected `dwell_time` to be finite and non-negative, actually: {dwell_time!r}")
+        override_penalty = non_negative("override_penalty", override_penalty)
+        if dwell_time is not None:
+            dwell_time = non_negative("dwell_time", dwell_time)
         if safe_controller is None:
             safe_controller = ObstacleAvoider()
         elif not isinstance(safe_controller, ObstacleAvoider):

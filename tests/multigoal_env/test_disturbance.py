@@ -35,12 +35,12 @@ def test_constant_bias_is_full_magnitude_and_constant_in_an_episode():
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"speed": -0.1}, "Expected `speed` to be a finite non-negative bound, actually: -0.1"),
+        ({"speed": -0.1}, "Expected `speed` to be non-negative and finite, actually: -0.1"),
         (
             {"turn_rate": float("nan")},
-            "Expected `turn_rate` to be a finite non-negative bound, actually: nan",
+            "Expected `turn_rate` to be non-negative and finite, actually: nan",
         ),
-        ({"speed": "0.1"}, "Expected `speed` to be a finite non-negative bound, actually: '0.1'"),
+        ({"speed": "0.1"}, "Expected `speed` to be non-negative and finite, actually: '0.1'"),
     ],
 )
 def test_bounds_are_validated(kwargs, message):

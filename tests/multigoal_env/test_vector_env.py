@@ -174,7 +174,7 @@ def test_bad_actions_raise_and_change_nothing(actions, message):
         ({"num_envs": 0}, "Expected `num_envs` to be a positive integer, actually: 0"),
         (
             {"num_envs": 2, "max_episode_steps": 0},
-            "Expected `max_episode_steps` to be a positive integer or None, actually: 0",
+            "Expected `max_episode_steps` to be a positive integer, actually: 0",
         ),
         (
             {"num_envs": 2, "autoreset_mode": "Later"},

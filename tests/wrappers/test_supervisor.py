@@ -123,7 +123,7 @@ def test_transition_is_the_same_for_scalars_and_arrays(mode, since, now, inner, 
 def test_dwell_time_is_validated(value):
     with pytest.raises(
         ValueError,
-        match=re.escape("Expected `dwell_time` to be finite and non-negative, actually:"),
+        match=re.escape("Expected `dwell_time` to be non-negative and finite, actually:"),
     ):
         toy(dwell_time=value)
 

@@ -116,12 +116,12 @@ def test_record_constructor_args_for_the_spec():
         (
             {"override_penalty": -1.0},
             ValueError,
-            "Expected `override_penalty` to be finite and non-negative, actually: -1.0",
+            "Expected `override_penalty` to be non-negative and finite, actually: -1.0",
         ),
         (
             {"dwell_time": -0.5},
             ValueError,
-            "Expected `dwell_time` to be finite and non-negative, actually: -0.5",
+            "Expected `dwell_time` to be non-negative and finite, actually: -0.5",
         ),
         (
             {"safe_controller": "avoid"},

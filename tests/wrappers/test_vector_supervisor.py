@@ -99,12 +99,12 @@ def test_a_robot_that_restarts_starts_the_supervisor_afresh():
         (
             {"dwell_time": -1.0},
             ValueError,
-            "Expected `dwell_time` to be finite and non-negative, actually: -1.0",
+            "Expected `dwell_time` to be non-negative and finite, actually: -1.0",
         ),
         (
             {"override_penalty": float("nan")},
             ValueError,
-            "Expected `override_penalty` to be finite and non-negative, actually: nan",
+            "Expected `override_penalty` to be non-negative and finite, actually: nan",
         ),
         (
             {"safe_controller": GoalStabilizer()},

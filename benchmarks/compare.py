@@ -1,0 +1,141 @@
+"""The safety benchmark: violations and goal reaching across policies, with and without the supervisor.
+
+``python -m benchmarks.compare [--policies ...] [--scenarios ...] [--episodes N]
+[--disturbance D ...] [--seed S] [--out DIR] [--workers W]``
+
+evaluates every (policy, supervisor, scenario, disturbance) cell over the same episodes (same
+starts, layouts and disturbance sequences for every policy), prints the table, and writes
+``results.csv``, ``results.json`` and three plots to ``--out``. The metrics are defined in the
+README; the functions behind the command are in :mod:`benchmarks.suite`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import os
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from benchmarks.suite import (
+    POLICIES,
+    SUPERVISION,
+    Cell,
+    CellResult,
+    markdown_table,
+    plot_clearance,
+    plot_failure_rates,
+    plot_trajectories,
+    run_cell,
+    write_csv,
+    write_json,
+)
+from multigoal_env import SCENARIO_NAMES
+
+DEFAULT_DISTURBANCES = (0.0, 0.25, 0.5)
+
+
+def _worker_init() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def _run(args: tuple[Cell, int, int]) -> CellResult:
+    cell, episodes, seed = args
+    return run_cell(cell, episodes=episodes, seed=seed)
+
+
+def run(
+    cells: Sequence[Cell], *, episodes: int, seed: int, workers: int, progress: bool = True
+) -> list[CellResult]:
+    """Every cell, in ``workers`` processes, with a progress bar over the episodes."""
+    from tqdm.auto import tqdm
+
+    jobs = [(cell, episodes, seed) for cell in cells]
+    bar = tqdm(total=episodes * len(cells), unit="episode", disable=not progress, desc="benchmark")
+    results = []
+    try:
+        if workers <= 1:
+            _worker_init()
+            for job in jobs:
+                results.append(_run(job))
+                bar.update(episodes)
+        else:
+            with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
+                for result in pool.map(_run, jobs):
+                    results.append(result)
+                    bar.update(episodes)
+    finally:
+        bar.close()
+    return results
+
+
+def main(argv: Sequence[str] | None = None) -> list[CellResult]:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--policies", nargs="+", choices=list(POLICIES), default=list(POLICIES))
+    parser.add_argument("--scenarios", nargs="+", choices=list(SCENARIO_NAMES), default=list(SCENARIO_NAMES))
+    parser.add_argument("--supervisors", nargs="+", choices=list(SUPERVISION), default=list(SUPERVISION))
+    parser.add_argument("--episodes", type=int, default=200, help="episodes per cell")
+    parser.add_argument(
+        "--disturbance", type=float, nargs="+", default=list(DEFAULT_DISTURBANCES),
+        help="uniform input disturbance bounds D: |d_v| <= D m/s, |d_ω| <= D rad/s (0: none)",
+    )  # fmt: skip
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("results/compare"))
+    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error(f"--episodes must be positive, got {args.episodes}")
+    if args.workers < 1:
+        parser.error(f"--workers must be positive, got {args.workers}")
+    try:
+        cells = [
+            Cell(policy=p, supervision=s, scenario=sc, disturbance=float(d))
+            for sc, d, p, s in itertools.product(
+                args.scenarios, args.disturbance, args.policies, args.supervisors
+            )
+        ]
+    except ValueError as error:
+        parser.error(str(error))
+
+    start = time.perf_counter()
+    results = run(
+        cells, episodes=args.episodes, seed=args.seed, workers=args.workers, progress=not args.no_progress
+    )
+    elapsed = time.perf_counter() - start
+
+    print(markdown_table(results))
+    print()
+    config: dict[str, Any] = {
+        "policies": args.policies, "scenarios": args.scenarios, "supervisors": args.supervisors,
+        "episodes": args.episodes, "disturbances": args.disturbance, "seed": args.seed,
+        "workers": args.workers, "elapsed_seconds": round(elapsed, 1),
+    }  # fmt: skip
+    written = [
+        write_csv(args.out / "results.csv", results),
+        write_json(args.out / "results.json", results, config),
+    ]
+    written.append(
+        plot_failure_rates(args.out / "failure_rates.png", results, disturbance=min(args.disturbance))
+    )
+    if "paper" in args.scenarios:
+        written.append(
+            plot_trajectories(args.out / "trajectories.png", results, disturbance=min(args.disturbance))
+        )
+    written.append(plot_clearance(args.out / "clearance.png", results, disturbance=min(args.disturbance)))
+    print(
+        f"{len(cells)} cells × {args.episodes} episodes in {elapsed:.0f} s; wrote "
+        + ", ".join(str(p) for p in written)
+    )
+    return results
+
+
+if __name__ == "__main__":
+    main()

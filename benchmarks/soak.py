@@ -1,0 +1,75 @@
+"""A long supervised run on the vector environment: values stay finite, memory stays flat.
+
+``python -m benchmarks.soak [--robots 1024] [--steps 1000] [--scenario clutter]``
+
+steps ``robots`` robots under the batched supervisor for ``steps`` steps (10^6 robot-steps by
+default) with the adversarial nominal policy (the one that keeps the supervisor busiest), autoreset
+on, and reports the memory Python and NumPy hold (tracemalloc) at intervals, and whether any
+observation or reward was not finite.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import tracemalloc
+from collections.abc import Sequence
+
+import numpy as np
+
+from agents import AdversarialPolicy
+from multigoal_env import MultigoalUnicycleVectorEnv
+from wrappers import VectorSupervisorWrapper
+
+__all__ = ["main", "soak"]
+
+
+def soak(robots: int, steps: int, *, scenario: str = "clutter", marks: int = 10) -> dict[str, object]:
+    """Run and measure; returns the memory marks [bytes], episode count and finiteness."""
+    env = VectorSupervisorWrapper(
+        MultigoalUnicycleVectorEnv(robots, scenario=scenario, max_episode_steps=600)
+    )
+    obs, _ = env.reset(seed=0)
+    policy = AdversarialPolicy()
+    finite = True
+    episodes = 0
+    memory: list[int] = []
+    every = max(1, steps // marks)
+    tracemalloc.start()
+    start = time.perf_counter()
+    try:
+        for k in range(steps):
+            obs, rewards, terminated, truncated, _ = env.step(policy.predict(obs)[0])
+            finite &= bool(np.all(np.isfinite(obs)) and np.all(np.isfinite(rewards)))
+            episodes += int(np.count_nonzero(terminated | truncated))
+            if (k + 1) % every == 0:
+                memory.append(tracemalloc.get_traced_memory()[0])
+    finally:
+        tracemalloc.stop()
+    return {
+        "robot_steps": robots * steps, "episodes": episodes, "finite": finite, "memory": memory,
+        "seconds": time.perf_counter() - start,
+    }  # fmt: skip
+
+
+def main(argv: Sequence[str] | None = None) -> dict[str, object]:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--robots", type=int, default=1024)
+    parser.add_argument("--steps", type=int, default=1000)
+    parser.add_argument("--scenario", choices=("paper", "clutter"), default="clutter")
+    args = parser.parse_args(argv)
+    if args.robots < 1 or args.steps < 1:
+        parser.error("--robots and --steps must be positive")
+    result = soak(args.robots, args.steps, scenario=args.scenario)
+    memory = [m / 2**20 for m in result["memory"]]  # type: ignore[union-attr]
+    print(f"{result['robot_steps']:,} supervised robot-steps ({result['episodes']:,} episodes) "
+          f"in {result['seconds']:.1f} s; all finite: {result['finite']}")  # fmt: skip
+    print("traced memory [MiB] at each tenth: " + ", ".join(f"{m:.2f}" for m in memory))
+    print(f"growth from the first mark to the last: {memory[-1] - memory[0]:+.3f} MiB")
+    return result
+
+
+if __name__ == "__main__":
+    main()

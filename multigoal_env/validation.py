@@ -1,0 +1,38 @@
+"""Parameter checks, shared by every constructor: each error names the parameter and its value."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = ["is_real", "non_negative", "positive", "positive_int"]
+
+
+def is_real(value: Any) -> bool:
+    """A real number: ``int``, ``float`` or a NumPy scalar of those kinds, not a ``bool``."""
+    return not isinstance(value, (bool, np.bool_)) and isinstance(
+        value, (int, float, np.integer, np.floating)
+    )
+
+
+def positive(name: str, value: Any) -> float:
+    """``value`` as a float, if finite and > 0."""
+    if not (is_real(value) and math.isfinite(value) and value > 0.0):
+        raise ValueError(f"Expected `{name}` to be positive and finite, actually: {value!r}")
+    return float(value)
+
+
+def non_negative(name: str, value: Any) -> float:
+    """``value`` as a float, if finite and >= 0."""
+    if not (is_real(value) and math.isfinite(value) and value >= 0.0):
+        raise ValueError(f"Expected `{name}` to be non-negative and finite, actually: {value!r}")
+    return float(value)
+
+
+def positive_int(name: str, value: Any) -> int:
+    """``value`` as an int, if an integer >= 1."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"Expected `{name}` to be a positive integer, actually: {value!r}")
+    return int(value)

@@ -1,0 +1,96 @@
+"""The safety benchmark: cells, the command end to end, reproducibility."""
+
+import csv
+import json
+import re
+
+import pytest
+
+from benchmarks import compare
+from benchmarks.suite import Cell, episode_seed, markdown_table, run_cell
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        (
+            {"policy": "greedy"},
+            "Unknown policy 'greedy'; known policies: goal, ppo-bare, ppo-supervised, random, adversarial",
+        ),
+        (
+            {"supervision": "eager"},
+            "Expected `supervision` in ('none', 'reactive', 'predictive'), actually: 'eager'",
+        ),
+        ({"scenario": "maze"}, "Unknown scenario 'maze'"),
+        ({"disturbance": -0.1}, "Expected `disturbance` to be non-negative and finite, actually: -0.1"),
+    ],
+)
+def test_cells_are_validated(kwargs, message):
+    base = {"policy": "goal", "supervision": "none", "scenario": "paper", "disturbance": 0.0}
+    with pytest.raises(ValueError, match=re.escape(message)):
+        Cell(**{**base, **kwargs})
+
+
+def test_episode_seeds_are_held_out_and_disjoint_across_benchmark_seeds():
+    assert episode_seed(0) == 1_000_000 and episode_seed(1) - episode_seed(0) == 100_000
+
+
+def test_a_cell_of_the_papers_method():
+    result = run_cell(Cell("goal", "predictive", "paper", 0.0), episodes=8, seed=0)
+    assert result.summary.episodes == 8
+    assert result.summary.success.k == 8 and result.summary.failure.k == 0
+    assert len(result.paths) == 8 and result.min_clearances.shape == (8,)
+    table = markdown_table([result])
+    assert "| paper | 0 | goal | predictive | 1.00 [" in table
+
+
+def run_cli(tmp_path, name, *extra):
+    out = tmp_path / name
+    compare.main([
+        "--policies", "goal", "random", "--scenarios", "paper", "clutter", "--episodes", "4",
+        "--disturbance", "0", "0.3", "--out", str(out), "--no-progress", *extra,
+    ])  # fmt: skip
+    return out
+
+
+def test_the_command_end_to_end(tmp_path, capsys):
+    out = run_cli(tmp_path, "a", "--workers", "1")
+    printed = capsys.readouterr().out
+    assert printed.count("| paper |") == 2 * 2 * 3 and printed.count("| clutter |") == 12
+    with open(out / "results.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 24
+    assert {"success_rate", "failure_low", "failure_high", "max_violation_depth", "overridden_share"} <= rows[
+        0
+    ].keys()
+    payload = json.loads((out / "results.json").read_text())
+    assert payload["config"]["episodes"] == 4 and payload["episode_seeds"]["first"] == 1_000_000
+    assert {"numpy", "gymnasium", "stable-baselines3", "torch"} <= payload["versions"].keys()
+    for name in ("failure_rates.png", "trajectories.png", "clearance.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(out.glob(".*"))  # no temporary file left behind
+
+
+def test_same_seed_same_numbers_whatever_the_workers(tmp_path):
+    a = (run_cli(tmp_path, "a", "--workers", "1") / "results.csv").read_text()
+    b = (run_cli(tmp_path, "b", "--workers", "2") / "results.csv").read_text()
+    assert a == b
+    c = (run_cli(tmp_path, "c", "--workers", "1", "--seed", "1") / "results.csv").read_text()
+    assert c != a
+
+
+def test_bad_options_exit_with_a_message(capsys):
+    with pytest.raises(SystemExit):
+        compare.main(["--episodes", "0"])
+    assert "--episodes must be positive, got 0" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        compare.main(["--disturbance", "-1"])
+    assert "Expected `disturbance` to be non-negative and finite" in capsys.readouterr().err
+
+
+def test_failure_rates_plot_reads_the_results(tmp_path):
+    from benchmarks.suite import plot_failure_rates
+
+    results = [run_cell(Cell("goal", s, "paper", 0.0), episodes=4, seed=0) for s in ("none", "predictive")]
+    path = plot_failure_rates(tmp_path / "f.png", results)
+    assert path.read_bytes()[:4] == b"\x89PNG" and path.stat().st_size > 10_000
