@@ -242,10 +242,12 @@ class ObstacleAvoider(AnalyticPolicy):
         self, x: Any, y: Any, goal: Any, centers: Any, rho: Any, big_r: Any, clearances: Any
     ) -> np.ndarray:
         """Latch rows ``(c_x, c_y, A_x, A_y, B_x, B_y, active)`` for robots at ``(x, y)``."""
-        pick = np.argmin(clearances, axis=-1)
-        c = np.take_along_axis(centers, pick[:, None, None], axis=1)[:, 0]
-        r = np.take_along_axis(rho, pick[:, None], axis=1)[:, 0]
-        br = np.take_along_axis(big_r, pick[:, None], axis=1)[:, 0]
+        if centers.shape[1] == 1:  # one obstacle: nothing to choose
+            c, r, br = centers[:, 0], rho[:, 0], big_r[:, 0]
+        else:
+            pick = np.argmin(clearances, axis=-1)
+            rows = np.arange(len(pick))
+            c, r, br = centers[rows, pick], rho[rows, pick], big_r[rows, pick]
         active = r > 0.0
         distance = np.hypot(x - c[:, 0], y - c[:, 1])
         target = self.target_distance(distance, r, br)

@@ -81,7 +81,7 @@ def main(argv: Sequence[str] | None = None) -> list[CellResult]:
     parser.add_argument("--policies", nargs="+", choices=list(POLICIES), default=list(POLICIES))
     parser.add_argument("--scenarios", nargs="+", choices=list(SCENARIO_NAMES), default=list(SCENARIO_NAMES))
     parser.add_argument("--supervisors", nargs="+", choices=list(SUPERVISION), default=list(SUPERVISION))
-    parser.add_argument("--episodes", type=int, default=200, help="episodes per cell")
+    parser.add_argument("--episodes", type=int, default=500, help="episodes per cell")
     parser.add_argument(
         "--disturbance", type=float, nargs="+", default=list(DEFAULT_DISTURBANCES),
         help="uniform input disturbance bounds D: |d_v| <= D m/s, |d_ω| <= D rad/s (0: none)",

@@ -23,6 +23,9 @@ def write_atomically(path: Path, writer: Callable[[Path], None]) -> Path:
     tmp = Path(name)
     try:
         writer(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; give it a normal file's mode
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)

@@ -25,7 +25,7 @@ import numpy as np
 from agents import AdversarialPolicy, GoalStabilizer, RandomPolicy, load_pretrained
 from agents.evaluation import EVALUATION_SEED, Evaluation, Summary, evaluate
 from benchmarks.output import write_atomically, write_text_atomically
-from multigoal_env import UniformDisturbance, make_scenario
+from multigoal_env import SCENARIO_NAMES, UniformDisturbance, make_scenario
 from multigoal_env.validation import non_negative
 
 __all__ = [
@@ -79,14 +79,14 @@ class Cell:
         non_negative("disturbance", self.disturbance)
 
     @property
-    def key(self) -> tuple[str, float, str, str]:
+    def key(self) -> tuple[int, float, int, int]:
         """The sort order of the tables: scenario, disturbance, policy, supervision."""
         return (
-            self.scenario,
+            SCENARIO_NAMES.index(self.scenario) if self.scenario in SCENARIO_NAMES else len(SCENARIO_NAMES),
             self.disturbance,
             list(POLICIES).index(self.policy),
             SUPERVISION.index(self.supervision),
-        )  # type: ignore[return-value]
+        )
 
 
 @dataclass(frozen=True)
@@ -253,7 +253,7 @@ def plot_failure_rates(path: Path, results: Sequence[CellResult], *, disturbance
     import matplotlib.pyplot as plt
 
     chosen = [r for r in results if r.cell.disturbance == disturbance]
-    scenarios = sorted({r.cell.scenario for r in chosen})
+    scenarios = [s for s in SCENARIO_NAMES if any(r.cell.scenario == s for r in chosen)]
     policies = [p for p in POLICIES if any(r.cell.policy == p for r in chosen)]
     fig, axes = plt.subplots(1, len(scenarios), figsize=(6 * len(scenarios), 4.2), squeeze=False)
     width = 0.8 / len(SUPERVISION)
@@ -353,7 +353,7 @@ def plot_clearance(path: Path, results: Sequence[CellResult], *, disturbance: fl
     import matplotlib.pyplot as plt
 
     chosen = [r for r in results if r.cell.disturbance == disturbance]
-    scenarios = sorted({r.cell.scenario for r in chosen})
+    scenarios = [s for s in SCENARIO_NAMES if any(r.cell.scenario == s for r in chosen)]
     fig, axes = plt.subplots(1, len(scenarios), figsize=(6 * len(scenarios), 4), squeeze=False)
     for ax, scenario in zip(axes[0], scenarios):
         lowest = 0.0

@@ -86,6 +86,15 @@ def ratios(by_name: dict[str, Measurement], largest: int = 8192) -> dict[str, fl
     }
 
 
+def like_for_like(by_name: dict[str, Measurement], largest: int = 8192) -> float:
+    """The batched supervisor's steps per second over the single supervised env's (no target:
+    the target above compares with the bare single env, the stricter reading)."""
+    return (
+        by_name[f"native + VectorSupervisorWrapper, N={largest}"].steps_per_second
+        / by_name[f"{ENV_ID} + SupervisorWrapper"].steps_per_second
+    )
+
+
 def _format_table(measurements: list[Measurement]) -> str:
     single = next(m for m in measurements if m.name == ENV_ID).steps_per_second
     lines = [
@@ -125,6 +134,9 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     for (name, value), (op, bound) in zip(found.items(), TARGETS.values()):
         met = value <= bound if op == "<=" else value >= bound
         print(f"| {name} | {value:.2f} | {op} {bound:g} | {'met' if met else 'MISSED'} |")
+    print(
+        f"| native N=8192 supervised steps/s / supervised single env's | {like_for_like(by_name):.2f} | | |"
+    )
     print()
     print(f"peak memory, {largest.name} (tracemalloc, build + 20 steps): {peak / 2**20:.1f} MiB")
     print(f"best of {args.rounds} interleaved rounds; {platform.processor() or platform.machine()}, "

@@ -46,13 +46,13 @@ def _array_cos_sin(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _array_sinc(x: np.ndarray) -> np.ndarray:
-    # sin(x)/x = (tan(u)/u) / (1 + tan²u) with u = x/2: no cancellation, and 1 at x = 0.
+    # sin(x)/x = (tan(u)/u) / (1 + tan²u) with u = x/2: no cancellation. At u = 0 exactly, u is
+    # replaced by 1e-300, whose tangent is itself: the ratio is 1 with no 0/0 (any other u is
+    # left as it is, since adding 0 changes nothing).
     u = 0.5 * np.asarray(x, dtype=np.float64)
+    u = u + (u == 0.0) * 1e-300
     t = np.tan(u)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ratio = np.asarray(t / u)  # 0-d inputs give a scalar: keep an array
-    ratio[u == 0.0] = 1.0
-    return ratio / (1.0 + t * t)
+    return (t / u) / (1.0 + t * t)
 
 
 def _scalar_cos_sin(x: float) -> tuple[float, float]:
@@ -63,11 +63,14 @@ def _scalar_wrap(angle: float) -> float:
     return (angle + math.pi) % TWO_PI - math.pi
 
 
+_BELOW_PI = math.nextafter(math.pi, 0.0)
+
+
 def _array_wrap(angle: np.ndarray) -> np.ndarray:
-    # (a + π) mod 2π - π, with floor: a tenth of np.mod's time. Rounding can give exactly π,
-    # which is folded back to -π.
+    # (a + π) mod 2π - π, with floor: a tenth of np.mod's time. Rounding can land a hair
+    # outside [-π, π); such values are clamped in (they are within 1e-15 of the bound).
     wrapped = angle - TWO_PI * np.floor((angle + math.pi) * (1.0 / TWO_PI))
-    return np.where(wrapped >= math.pi, wrapped - TWO_PI, wrapped)
+    return np.clip(wrapped, -math.pi, _BELOW_PI)
 
 
 def _scalar_clip(x: float, low: float, high: float) -> float:

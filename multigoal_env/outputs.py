@@ -43,9 +43,11 @@ from multigoal_env.mathops import ops_for
 __all__ = [
     "MIN_DISTANCE",
     "SafetyOutputs",
+    "batch_clearance",
     "batch_outputs",
     "derive",
     "distances_at",
+    "in_safe_set",
     "obstacle_distances",
     "outputs_at",
 ]
@@ -89,7 +91,7 @@ def derive(y1: Any, distance: Any, clearance: Any, release_margin: Any) -> Safet
         clearance,
         release_margin,
         release_margin >= 0.0,
-        clearance > 0.0,
+        in_safe_set(clearance),
         violation,
         ops.maximum(-clearance, 0.0),
         violation * 1.0,
@@ -160,7 +162,24 @@ def batch_outputs(
     to_goal_y = positions[..., 1] - goal[..., 1]
     return derive(
         np.sqrt(to_goal_x * to_goal_x + to_goal_y * to_goal_y),
-        np.min(distances, axis=-1, initial=np.inf),
-        np.min(distances - safety_distances, axis=-1, initial=np.inf),
-        np.min(distances - release_distances, axis=-1, initial=np.inf),
+        _minimum_over_obstacles(distances),
+        _minimum_over_obstacles(distances - safety_distances),
+        _minimum_over_obstacles(distances - release_distances),
     )
+
+
+def batch_clearance(positions: np.ndarray, centers: np.ndarray, safety_distances: np.ndarray) -> np.ndarray:
+    """The clearance ``min_i |p - c_i| - ρ_i`` alone (what X2 and the violation test need), for
+    the supervisor's look-ahead: :func:`batch_outputs`'s ``clearance`` without the rest."""
+    return _minimum_over_obstacles(obstacle_distances(positions, centers) - safety_distances)
+
+
+def in_safe_set(clearance: Any) -> Any:
+    """Membership of X2 from the clearance (:func:`derive` uses the same rule)."""
+    return clearance > 0.0
+
+
+def _minimum_over_obstacles(values: np.ndarray) -> np.ndarray:
+    if values.shape[-1] == 1:  # one obstacle: the column itself, no reduction
+        return values[..., 0]
+    return np.min(values, axis=-1, initial=np.inf)

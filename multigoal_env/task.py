@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from multigoal_env.mathops import ops_for
 from multigoal_env.outputs import SafetyOutputs
 from multigoal_env.validation import non_negative, positive
 
@@ -64,10 +63,9 @@ class Task:
 
         Elementwise; the ``time`` term is the same for every robot and stays a float.
         """
-        ops = ops_for(previous_y1, outputs.y1)
         return {
             "progress": self.progress_weight * (previous_y1 - outputs.y1),
-            "goal": ops.where(outputs.y1 <= self.goal_tolerance, self.goal_bonus, 0.0),
+            "goal": (outputs.y1 <= self.goal_tolerance) * self.goal_bonus,
             "violation": -self.violation_penalty * outputs.cost,
             "time": -self.time_penalty * dt,
         }

@@ -275,7 +275,9 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
             omega = omega + drawn[:, 1]
         mode = self.autoreset_mode
         # NEXT_STEP: the robots that ended last step start afresh now, and do not move.
-        restart = np.flatnonzero(self._autoreset) if mode == AutoresetMode.NEXT_STEP else None
+        restart = None
+        if mode == AutoresetMode.NEXT_STEP and self._autoreset.any():
+            restart = np.flatnonzero(self._autoreset)
         if restart is not None and len(restart):
             self._reset_rows(restart, None, None)
             restarted = self.states[restart].copy()
@@ -342,11 +344,14 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
             ) from None
         if array.shape != (self.num_envs, 2):
             raise ValueError(f"Expected `actions` of shape ({self.num_envs}, 2), actually: {array.shape}")
-        if not np.all(np.isfinite(array)):
+        # One reduction tells whether all are finite (a NaN or an infinity makes the sum so);
+        # only then, or on overflow of the sum, look row by row.
+        if not np.isfinite(np.add.reduce(array, axis=None)):
             bad = np.flatnonzero(~np.all(np.isfinite(array), axis=1))
-            raise ValueError(
-                f"Expected `actions` to be finite, actually: row {int(bad[0])} is {array[bad[0]].tolist()}"
-            )
+            if len(bad):
+                row = int(bad[0])
+                values = array[row].tolist()
+                raise ValueError(f"Expected `actions` to be finite, actually: row {row} is {values}")
         return np.clip(array, -1.0, 1.0)
 
     def _evaluate(self, rows: np.ndarray | None = None) -> SafetyOutputs:

@@ -8,6 +8,7 @@ import numpy as np
 from gymnasium.vector import VectorWrapper
 
 from agents.obstacle_avoider import ObstacleAvoider
+from multigoal_env.outputs import batch_clearance, in_safe_set
 from multigoal_env.validation import non_negative
 from multigoal_env.vector_env import MultigoalUnicycleVectorEnv
 from wrappers.supervisor import NOMINAL, SAFE, transition
@@ -66,7 +67,7 @@ class VectorSupervisorWrapper(VectorWrapper):
         self._fixed_dwell = None if dwell_time is None else float(dwell_time)
         self._base: MultigoalUnicycleVectorEnv = env.unwrapped
         n = self.num_envs
-        self.mode = np.full(n, NOMINAL, dtype=np.int64)
+        self.mode = np.full(n, NOMINAL, dtype=np.int8)
         """The supervisor's mode for the coming step, per robot."""
         self.switch_time = np.zeros(n)
         self.switch_count = np.zeros(n, dtype=np.int64)
@@ -84,7 +85,7 @@ class VectorSupervisorWrapper(VectorWrapper):
         else:
             self.dwell_time[rows] = self._fixed_dwell
         in_x1 = base.outputs.in_x1[rows]
-        self.mode[rows] = np.where(in_x1, NOMINAL, SAFE)
+        self.mode[rows] = np.where(in_x1, NOMINAL, SAFE).astype(np.int8)
         self.switch_time[rows] = base.time[rows]
         self.switch_count[rows] = 0
         safe = rows[~in_x1]
@@ -118,7 +119,9 @@ class VectorSupervisorWrapper(VectorWrapper):
         look_states = None
         if self.trigger == "predictive":
             look_states = base.predict_states(nominal, validated=True)
-            leaves = leaves | ~base.outputs_at(look_states).in_x2
+            layouts = base.layouts
+            look_clearance = batch_clearance(look_states[:, :2], layouts.centers, layouts.safety_distances)
+            leaves = leaves | ~in_safe_set(look_clearance)
         step = transition(self.mode, self.switch_time, base.time, outputs.in_x1, leaves, self.dwell_time)
         engaged = np.flatnonzero(step.engaged)
         if len(engaged):

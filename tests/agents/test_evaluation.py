@@ -132,3 +132,10 @@ def test_evaluate_validates_its_arguments():
         evaluate(GoalStabilizer(), episodes=0)
     with pytest.raises(ValueError, match=re.escape("Expected `batch_size` to be positive, actually: 0")):
         evaluate(GoalStabilizer(), episodes=3, batch_size=0)
+
+
+@pytest.mark.parametrize("n", [1, 7, 100, 500, 10_000])
+def test_wilson_interval_contains_the_rate_at_the_ends(n):
+    for k in (0, n):
+        low, high = wilson_interval(k, n)
+        assert low <= k / n <= high

@@ -94,3 +94,16 @@ def test_failure_rates_plot_reads_the_results(tmp_path):
     results = [run_cell(Cell("goal", s, "paper", 0.0), episodes=4, seed=0) for s in ("none", "predictive")]
     path = plot_failure_rates(tmp_path / "f.png", results)
     assert path.read_bytes()[:4] == b"\x89PNG" and path.stat().st_size > 10_000
+
+
+def test_result_files_get_a_normal_files_mode(tmp_path):
+    import os
+
+    from benchmarks.output import write_text_atomically
+
+    umask = os.umask(0o022)
+    try:
+        path = write_text_atomically(tmp_path / "r.txt", "x")
+    finally:
+        os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o644

@@ -70,8 +70,11 @@ def test_decode_recovers_state_and_obstacles_in_the_goal_frame(x, y, theta, seed
     np.testing.assert_allclose(seen, truth, atol=1e-5)
 
 
+far = st.floats(-15.0, 15.0, allow_nan=False)  # beyond the observation range L = 10 too
+
+
 @given(
-    points=st.lists(st.tuples(coords, coords, angles), min_size=1, max_size=8),
+    points=st.lists(st.tuples(far, far, angles), min_size=1, max_size=8),
     seed=st.integers(0, 1000),
 )
 def test_batch_encoder_equals_single_encoder(points, seed):
