@@ -97,7 +97,8 @@ def test_batch_encoder_equals_single_encoder(points, seed):
         np.broadcast_to(rho, (n, len(rho))), np.broadcast_to(big_r, (n, len(rho))),
         obstacle_distances(states[:, :2], centers), np.array(y1), np.array(y2), 4, 10.0,
     )  # fmt: skip
-    np.testing.assert_allclose(batch, np.array(singles), atol=2e-6)
+    # The batch takes the heading's cosine and sine in single precision: a few float32 ulps.
+    np.testing.assert_allclose(batch, np.array(singles), atol=1e-5)
 
 
 def test_batch_decode_keeps_padding():

@@ -55,7 +55,7 @@ def test_robot_i_is_the_single_env_seeded_s_plus_i(env_id):
             if not alive[i]:
                 continue
             o, r, term, trunc, single_info = env.step(actions[i])
-            np.testing.assert_allclose(obs[i], o, atol=2e-6)
+            np.testing.assert_allclose(obs[i], o, atol=1e-5)  # float32 trig in the batch
             assert rewards[i] == pytest.approx(r, abs=1e-9)
             assert (terminated[i], truncated[i]) == (term, trunc)
             for key in SINGLE_KEYS:
