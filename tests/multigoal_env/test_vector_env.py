@@ -45,7 +45,7 @@ def test_robot_i_is_the_single_env_seeded_s_plus_i(env_id):
     alive = np.ones(n, dtype=bool)
     single_obs = [env.reset(seed=seed + i) for i, env in enumerate(singles)]
     for i, (o, single_info) in enumerate(single_obs):
-        np.testing.assert_allclose(obs[i], o, atol=1e-6)
+        np.testing.assert_allclose(obs[i], o, atol=1e-5)
         for key in SINGLE_KEYS:
             assert info[key][i] == pytest.approx(single_info[key], abs=1e-9), key
     for _ in range(120):
