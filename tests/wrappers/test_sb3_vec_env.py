@@ -31,7 +31,7 @@ def test_seed_then_reset_matches_single_envs():
     obs = adapter.reset()
     for i in range(3):
         single, _ = gym.make("MultigoalUnicycle-v0").reset(seed=9 + i)
-        np.testing.assert_allclose(obs[i], single, atol=1e-6)
+        np.testing.assert_allclose(obs[i], single, atol=1e-5)  # float32 trig in the batch
     assert "y1" in adapter.reset_infos[0]
 
 
