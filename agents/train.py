@@ -19,24 +19,28 @@ import json
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
+from gymnasium.vector import AutoresetMode
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
 import multigoal_env
 from agents.evaluation import EVALUATION_SEED, Summary, evaluate
-from wrappers import SupervisorWrapper
+from multigoal_env import MultigoalUnicycleVectorEnv
+from wrappers import SB3VecEnv, SupervisorWrapper, VectorSupervisorWrapper
 
 __all__ = ["ALGORITHMS", "TrainConfig", "TrainResult", "main", "train"]
 
 ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
 ENV_IDS = {scenario: env_id for env_id, scenario in multigoal_env.ENV_IDS.items()}
 MONITOR_KEYWORDS = ("episode_cost", "is_success")
+VEC_ENVS = ("subproc", "native")
 CALLBACK_EVAL_SEED = 500_000
 """Seed of the EvalCallback's environments (their own stream, apart from training and held-out)."""
 
@@ -70,6 +74,9 @@ class TrainConfig:
     :param eval_freq: steps (summed over the environments) between the callback's evaluations.
     :param tensorboard: directory for TensorBoard logs, or None.
     :param progress_bar: show SB3's progress bar.
+    :param vec_env: ``"subproc"``: ``n_envs`` single environments in subprocesses (SB3's
+        ``make_vec_env``); ``"native"``: the native vector environment (and batched supervisor)
+        through :class:`wrappers.SB3VecEnv`, in this process.
     """
 
     algo: str = "ppo"
@@ -83,11 +90,14 @@ class TrainConfig:
     eval_freq: int = 50_000
     tensorboard: str | None = None
     progress_bar: bool = True
+    vec_env: str = "subproc"
     hyperparameters: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.algo not in ALGORITHMS:
             raise ValueError(f"Expected `algo` in {sorted(ALGORITHMS)}, actually: {self.algo!r}")
+        if self.vec_env not in VEC_ENVS:
+            raise ValueError(f"Expected `vec_env` in {VEC_ENVS}, actually: {self.vec_env!r}")
         if self.scenario not in ENV_IDS:
             raise ValueError(f"Expected `scenario` in {sorted(ENV_IDS)}, actually: {self.scenario!r}")
         for name in ("timesteps", "n_envs", "eval_episodes", "eval_freq"):
@@ -115,6 +125,8 @@ class TrainConfig:
         ]
         if self.supervised:
             flags.append(f"--override-penalty {self.override_penalty:g}")
+        if self.vec_env != "subproc":
+            flags.append(f"--vec-env {self.vec_env}")
         return f"python -m agents.train {' '.join(flags)} --out {out}"
 
 
@@ -141,6 +153,18 @@ def _make_env(config: TrainConfig, *, n_envs: int, seed: int, monitor: bool) -> 
     )
 
 
+def _make_native_env(config: TrainConfig, *, n_envs: int, seed: int) -> Any:
+    env: Any = MultigoalUnicycleVectorEnv(
+        n_envs, scenario=config.scenario, max_episode_steps=multigoal_env.MAX_EPISODE_STEPS,
+        autoreset_mode=AutoresetMode.SAME_STEP,
+    )  # fmt: skip
+    if config.supervised:
+        env = VectorSupervisorWrapper(env, override_penalty=config.override_penalty)
+    vec = VecMonitor(SB3VecEnv(env), info_keywords=MONITOR_KEYWORDS)
+    vec.seed(seed)  # robot i starts as the single env seeded seed + i
+    return vec
+
+
 def train(config: TrainConfig, out: Path | str, *, callbacks: Sequence[BaseCallback] = ()) -> TrainResult:
     """Train, save to ``out`` (with ``out``'s ``.json`` beside it: the configuration, the command,
     the training time and the held-out evaluation), and evaluate.
@@ -151,8 +175,9 @@ def train(config: TrainConfig, out: Path | str, *, callbacks: Sequence[BaseCallb
     if out.suffix != ".zip":
         out = out.with_suffix(".zip")
     out.parent.mkdir(parents=True, exist_ok=True)
-    env = _make_env(config, n_envs=config.n_envs, seed=config.seed, monitor=True)
-    eval_env = _make_env(config, n_envs=1, seed=CALLBACK_EVAL_SEED + config.seed, monitor=True)
+    make = _make_native_env if config.vec_env == "native" else partial(_make_env, monitor=True)
+    env = make(config, n_envs=config.n_envs, seed=config.seed)
+    eval_env = make(config, n_envs=1, seed=CALLBACK_EVAL_SEED + config.seed)
     hyperparameters = {**DEFAULT_HYPERPARAMETERS[config.algo], **config.hyperparameters}
     model = ALGORITHMS[config.algo](
         "MlpPolicy", env, seed=config.seed, device="cpu", verbose=0,
@@ -209,6 +234,10 @@ def main(argv: Sequence[str] | None = None) -> TrainResult:
     parser.add_argument("--eval-freq", type=int, default=50_000, help="steps between callback evaluations")
     parser.add_argument("--tensorboard", default=None, help="directory for TensorBoard logs")
     parser.add_argument("--no-progress-bar", action="store_true")
+    parser.add_argument(
+        "--vec-env", choices=VEC_ENVS, default="subproc",
+        help="subprocesses of single envs, or the native vector env in this process",
+    )  # fmt: skip
     parser.add_argument("--out", type=Path, required=True, help="where to save the model (.zip)")
     args = parser.parse_args(argv)
     try:
@@ -217,7 +246,7 @@ def main(argv: Sequence[str] | None = None) -> TrainResult:
             timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
             override_penalty=args.override_penalty, eval_episodes=args.eval_episodes,
             eval_freq=args.eval_freq, tensorboard=args.tensorboard,
-            progress_bar=not args.no_progress_bar,
+            progress_bar=not args.no_progress_bar, vec_env=args.vec_env,
         )  # fmt: skip
     except ValueError as error:
         parser.error(str(error))

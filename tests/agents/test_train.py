@@ -45,6 +45,15 @@ def test_supervised_training_never_violates_and_saves_a_model_that_predicts(tmp_
     assert card["evaluation"]["episodes"] == 20 and card["evaluation"]["failure_rate"] == 0.0
 
 
+def test_supervised_training_on_the_native_vector_env(tmp_path):
+    counter = CountCosts()
+    config = TrainConfig(supervised=True, timesteps=4096, n_envs=8, eval_episodes=10, eval_freq=4096,
+                         progress_bar=False, vec_env="native")  # fmt: skip
+    result = train(config, tmp_path / "native.zip", callbacks=[counter])
+    assert counter.steps >= 4096 and counter.cost == 0.0 and counter.overridden > 0
+    assert "--vec-env native" in json.loads(result.path.with_suffix(".json").read_text())["command"]
+
+
 def test_the_command_with_sac_on_the_bare_clutter_scenario(tmp_path, capsys):
     train_module.main([
         "--algo", "sac", "--no-supervised", "--scenario", "clutter", "--timesteps", "300",
@@ -62,6 +71,7 @@ def test_the_command_with_sac_on_the_bare_clutter_scenario(tmp_path, capsys):
         ({"scenario": "maze"}, "Expected `scenario` in ['clutter', 'paper'], actually: 'maze'"),
         ({"timesteps": 0}, "Expected `timesteps` to be a positive integer, actually: 0"),
         ({"override_penalty": -1.0}, "Expected `override_penalty` to be non-negative, actually: -1.0"),
+        ({"vec_env": "async"}, "Expected `vec_env` in ('subproc', 'native'), actually: 'async'"),
     ],
 )
 def test_config_is_validated(kwargs, message):
