@@ -11,6 +11,7 @@ from agents.policy import AnalyticPolicy, check_fraction, check_gain
 from multigoal_env.action import ActionScaling
 from multigoal_env.mathops import ops_for
 from multigoal_env.observation import ObservedState
+from multigoal_env.scenario import LayoutBatch
 from multigoal_env.validation import is_real
 
 __all__ = ["ObstacleAvoider", "obstacle_avoider_law", "outward_target", "target_point"]
@@ -242,6 +243,9 @@ class ObstacleAvoider(AnalyticPolicy):
         self, x: Any, y: Any, goal: Any, centers: Any, rho: Any, big_r: Any, clearances: Any
     ) -> np.ndarray:
         """Latch rows ``(c_x, c_y, A_x, A_y, B_x, B_y, active)`` for robots at ``(x, y)``."""
+        if centers.shape[1] == 0:  # no obstacle at all: an inactive latch (the law then rests)
+            zero = np.zeros_like(x)
+            return np.stack([zero, zero, x, y, x, y, zero], axis=-1)
         if centers.shape[1] == 1:  # one obstacle: nothing to choose
             c, r, br = centers[:, 0], rho[:, 0], big_r[:, 0]
         else:
@@ -283,20 +287,13 @@ class ObstacleAvoider(AnalyticPolicy):
 
         The obstacle is the one of smallest clearance at ``trigger_state`` (the state that left
         X2: the current one, or under predictive triggering the predicted one), default ``state``.
+        ``scenario`` is a :class:`~multigoal_env.scenario.Scenario` or anything with its goal and
+        obstacle arrays (a decoded observation's layout).
         """
         probe = state if trigger_state is None else trigger_state
-        x = np.array([float(state[0])])
-        y = np.array([float(state[1])])
-        if not scenario.rows:
-            self._latch = np.array([[0.0, 0.0, x[0], y[0], x[0], y[0], 0.0]])
-            return
-        centers = np.asarray(scenario.centers)[None]
-        clearance = np.hypot(centers[..., 0] - float(probe[0]), centers[..., 1] - float(probe[1]))
-        clearance = clearance - np.asarray(scenario.safety_distances)[None]
-        self._latch = self._latch_rows(
-            x, y, np.asarray(scenario.goal, dtype=float)[None], centers,
-            np.asarray(scenario.safety_distances)[None],
-            np.asarray(scenario.release_distances)[None], clearance,
+        self._latch = self.latch_batch(
+            np.array([[float(state[0]), float(state[1])]]), _one_layout(scenario),
+            np.array([[float(probe[0]), float(probe[1])]]),
         )  # fmt: skip
 
     def act(self, state: Any, scenario: Any) -> tuple[float, float]:
@@ -313,28 +310,19 @@ class ObstacleAvoider(AnalyticPolicy):
 
     def _act_observed(self, observed: ObservedState, episode_start: np.ndarray | None) -> tuple[Any, Any]:
         """From observations: latch on the first call, and again where ``episode_start``."""
-        layout = observed.layout
         states = np.atleast_2d(observed.state)
         n = len(states)
-        x, y = states[:, 0], states[:, 1]
-        if (
-            self._latch is None
-            or len(self._latch) != n
-            or (episode_start is not None and np.any(episode_start))
-        ):
-            centers = np.asarray(layout.centers).reshape(n, -1, 2)
-            rho = np.asarray(layout.safety_distances).reshape(n, -1)
-            big_r = np.asarray(layout.release_distances).reshape(n, -1)
-            if centers.shape[1] == 0:  # one observation, no obstacle in sight
-                fresh = np.stack([x * 0, y * 0, x, y, x, y, x * 0], axis=-1)
-            else:
-                clearance = np.where(
-                    rho > 0.0,
-                    np.hypot(centers[..., 0] - x[:, None], centers[..., 1] - y[:, None]) - rho,
-                    np.inf,
-                )
-                fresh = self._latch_rows(x, y, np.zeros((n, 2)), centers, rho, big_r, clearance)
-            if self._latch is None or len(self._latch) != n or episode_start is None:
+        fresh_needed = self._latch is None or len(self._latch) != n
+        if fresh_needed or (episode_start is not None and np.any(episode_start)):
+            layout = observed.layout
+            layouts = LayoutBatch(
+                np.zeros((n, 2)),  # the decoded frame is goal-centred
+                np.asarray(layout.centers).reshape(n, -1, 2),
+                np.asarray(layout.safety_distances).reshape(n, -1),
+                np.asarray(layout.release_distances).reshape(n, -1),
+            )
+            fresh = self.latch_batch(states, layouts, states)
+            if fresh_needed or episode_start is None:
                 self._latch = fresh
             else:
                 starts = np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (n,))
@@ -343,3 +331,13 @@ class ObstacleAvoider(AnalyticPolicy):
         if np.ndim(observed.state) == 1:
             return v[0], omega[0]
         return v, omega
+
+
+def _one_layout(scenario: Any) -> LayoutBatch:
+    """One robot's layout from a scenario or a decoded layout, as a batch of one."""
+    return LayoutBatch(
+        np.asarray(scenario.goal, dtype=np.float64).reshape(1, 2),
+        np.asarray(scenario.centers, dtype=np.float64).reshape(1, -1, 2),
+        np.asarray(scenario.safety_distances, dtype=np.float64).reshape(1, -1),
+        np.asarray(scenario.release_distances, dtype=np.float64).reshape(1, -1),
+    )

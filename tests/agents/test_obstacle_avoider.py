@@ -170,11 +170,13 @@ def test_default_dwell_time_is_derived_from_the_gains():
     assert ObstacleAvoider(k2=10.0).dwell_time(PAPER) < expected
 
 
-@given(x=st.floats(0.0, 1.0), y=st.floats(0.0, 1.1), theta=angles)
-def test_predict_from_observations_equals_act(x, y, theta):
+@given(bearing=angles, distance=st.floats(0.5005, 0.5495), theta=angles)
+def test_predict_from_observations_equals_act(bearing, distance, theta):
+    # States in the hysteresis band ρ < |p - c| < R of the paper's obstacle, every bearing.
+    x, y = 0.5 + distance * math.cos(bearing), 0.5 + distance * math.sin(bearing)
     env = MultigoalUnicycleEnv(scenario="paper")
     out = env.outputs_at((x, y, theta))
-    assume(out.in_x2 and not out.in_x1)
+    assert out.in_x2 and not out.in_x1
     assume(abs(x - y) > 1e-4)  # off the line goal-centre, where float32 may flip B's side
     # ... and off the boundary where outward_target starts to turn B.
     b_paper = np.array(target_point(x, y, 0.0, 0.0, 0.5, 0.5, 0.555))
