@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -15,9 +16,30 @@ from multigoal_env.outputs import SafetyOutputs
 from multigoal_env.validation import non_negative
 from wrappers.supervisor import NOMINAL, SAFE, Supervisor
 
-__all__ = ["TRIGGERS", "SupervisorWrapper"]
+__all__ = ["TRIGGERS", "SupervisorSettings", "SupervisorWrapper"]
 
 TRIGGERS = ("predictive", "reactive")
+
+
+@dataclass(frozen=True)
+class SupervisorSettings:
+    """What both supervisor wrappers take, validated once.
+
+    :param trigger: ``"predictive"`` or ``"reactive"``.
+    :param dwell_time: ``τ_D`` [s], or None for the safe controller's, derived per layout.
+    :param override_penalty: subtracted from the reward on overridden steps.
+    """
+
+    trigger: str = "predictive"
+    dwell_time: float | None = None
+    override_penalty: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.trigger not in TRIGGERS:
+            raise ValueError(f"Expected `trigger` in {TRIGGERS}, actually: {self.trigger!r}")
+        object.__setattr__(self, "override_penalty", non_negative("override_penalty", self.override_penalty))
+        if self.dwell_time is not None:
+            object.__setattr__(self, "dwell_time", non_negative("dwell_time", self.dwell_time))
 
 
 def _in_x1(outputs: SafetyOutputs) -> bool:
@@ -79,11 +101,9 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
             raise TypeError(
                 f"SupervisorWrapper wraps a MultigoalUnicycleEnv, actually: {type(env.unwrapped).__name__}"
             )
-        if trigger not in TRIGGERS:
-            raise ValueError(f"Expected `trigger` in {TRIGGERS}, actually: {trigger!r}")
-        override_penalty = non_negative("override_penalty", override_penalty)
-        if dwell_time is not None:
-            dwell_time = non_negative("dwell_time", dwell_time)
+        settings = SupervisorSettings(
+            trigger=trigger, dwell_time=dwell_time, override_penalty=override_penalty
+        )
         if safe_controller is None:
             safe_controller = ObstacleAvoider()
         elif not (
@@ -95,13 +115,13 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
                 f"scenario, trigger_state=...), actually: {safe_controller!r}"
             )
         self.safe_controller = safe_controller
-        self.trigger = trigger
-        self.override_penalty = float(override_penalty)
-        self._fixed_dwell = None if dwell_time is None else float(dwell_time)
+        self.trigger = settings.trigger
+        self.override_penalty = settings.override_penalty
+        self._fixed_dwell = settings.dwell_time
         self.supervisor: Supervisor[SafetyOutputs] = Supervisor(
             in_inner=_in_x1,
             in_outer=_in_x2,
-            dwell_time=0.0 if dwell_time is None else dwell_time,
+            dwell_time=0.0 if settings.dwell_time is None else settings.dwell_time,
         )
         self._base: MultigoalUnicycleEnv = env.unwrapped
 

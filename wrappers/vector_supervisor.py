@@ -9,10 +9,9 @@ from gymnasium.vector import VectorWrapper
 
 from agents.obstacle_avoider import ObstacleAvoider
 from multigoal_env.outputs import batch_clearance, in_safe_set
-from multigoal_env.validation import non_negative
 from multigoal_env.vector_env import MultigoalUnicycleVectorEnv
 from wrappers.supervisor import NOMINAL, SAFE, transition
-from wrappers.supervisor_wrapper import TRIGGERS
+from wrappers.supervisor_wrapper import SupervisorSettings
 
 __all__ = ["VectorSupervisorWrapper"]
 
@@ -50,11 +49,9 @@ class VectorSupervisorWrapper(VectorWrapper):
                 "VectorSupervisorWrapper wraps a MultigoalUnicycleVectorEnv, actually: "
                 f"{type(env.unwrapped).__name__}"
             )
-        if trigger not in TRIGGERS:
-            raise ValueError(f"Expected `trigger` in {TRIGGERS}, actually: {trigger!r}")
-        override_penalty = non_negative("override_penalty", override_penalty)
-        if dwell_time is not None:
-            dwell_time = non_negative("dwell_time", dwell_time)
+        settings = SupervisorSettings(
+            trigger=trigger, dwell_time=dwell_time, override_penalty=override_penalty
+        )
         if safe_controller is None:
             safe_controller = ObstacleAvoider()
         elif not isinstance(safe_controller, ObstacleAvoider):
@@ -62,9 +59,9 @@ class VectorSupervisorWrapper(VectorWrapper):
                 f"Expected `safe_controller` to be an ObstacleAvoider, actually: {safe_controller!r}"
             )
         self.safe_controller = safe_controller
-        self.trigger = trigger
-        self.override_penalty = float(override_penalty)
-        self._fixed_dwell = None if dwell_time is None else float(dwell_time)
+        self.trigger = settings.trigger
+        self.override_penalty = settings.override_penalty
+        self._fixed_dwell = settings.dwell_time
         self._base: MultigoalUnicycleVectorEnv = env.unwrapped
         n = self.num_envs
         self.mode = np.full(n, NOMINAL, dtype=np.int8)
