@@ -1,0 +1,48 @@
+"""The other commands end to end, on tiny inputs: the paper's figure, robustness, soak, models."""
+
+import json
+
+from benchmarks import models, paper_figure, robustness, soak
+from benchmarks.robustness import sweep, where_the_shield_breaks
+
+
+def is_png(path):
+    return path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_paper_figure_writes_both_figures(tmp_path, capsys):
+    paths = paper_figure.main(["--out", str(tmp_path), "--starts", "12"])
+    assert [p.name for p in paths] == ["phase_curves.png", "time_series.png"]
+    assert all(is_png(p) for p in paths)
+    assert "supervised: 12/12 starts reached the goal" in capsys.readouterr().out
+
+
+def test_robustness_sweep_vanishes_at_zero_and_breaks_beyond():
+    points = sweep([0.0, 0.5], models=("uniform",), triggers=("predictive",), episodes=20)
+    zero, half = points
+    assert zero.summary.failure.k == 0 and zero.summary.final_distance < 1e-3
+    assert (
+        half.summary.max_violation_depth > 0.0 and half.summary.final_distance > zero.summary.final_distance
+    )
+    assert where_the_shield_breaks(points) == {("uniform", "predictive"): 0.5}
+
+
+def test_robustness_command_writes_its_plot(tmp_path, capsys):
+    robustness.main(["--levels", "0", "0.3", "--episodes", "6", "--out", str(tmp_path)])
+    assert is_png(tmp_path / "robustness.png")
+    record = json.loads((tmp_path / "robustness.json").read_text())
+    assert len(record["points"]) == 2 * 2 * 2  # levels × models × triggers
+    assert "first violations at D = " in capsys.readouterr().out
+
+
+def test_soak_stays_finite_and_flat():
+    result = soak.soak(64, 300, scenario="paper", marks=3)
+    assert result["finite"] and result["robot_steps"] == 64 * 300
+    assert max(result["memory"]) - min(result["memory"]) < 128 * 1024
+
+
+def test_models_table(capsys):
+    models.main(["--episodes", "4"])
+    printed = capsys.readouterr().out
+    assert printed.count("| ppo-") == 4 * 2 + 4
+    assert "python -m agents.train --algo ppo" in printed

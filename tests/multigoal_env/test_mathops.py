@@ -1,0 +1,50 @@
+"""The primitives the laws are written in: the float and the array versions agree."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from multigoal_env.mathops import ARRAY, SCALAR, ops_for, wrap_angle
+
+angles = st.floats(-100.0, 100.0, allow_nan=False)
+small = st.floats(-0.6, 0.6, allow_nan=False)
+
+
+def test_ops_for_picks_arrays_when_any_argument_is_one():
+    assert ops_for(1.0, 2) is SCALAR
+    assert ops_for(np.float64(1.0)) is SCALAR
+    assert ops_for(1.0, np.zeros(2)) is ARRAY
+
+
+@given(x=angles)
+def test_wrap_lands_in_the_half_open_interval_and_agrees(x):
+    for value in (SCALAR.wrap(x), float(ARRAY.wrap(np.array([x]))[0])):
+        assert -math.pi <= value < math.pi
+        assert math.cos(value) == pytest.approx(math.cos(x), abs=1e-12)
+        assert math.sin(value) == pytest.approx(math.sin(x), abs=1e-12)
+
+
+@pytest.mark.parametrize("x", [math.pi, -math.pi, 3 * math.pi, math.nextafter(math.pi, 0.0)])
+def test_wrap_at_the_bounds(x):
+    assert -math.pi <= wrap_angle(x) < math.pi
+    assert -math.pi <= wrap_angle(np.array(x)) < math.pi
+
+
+@given(x=angles)
+def test_cos_sin_agree_to_rounding(x):
+    c, s = ARRAY.cos_sin(np.array([x]))
+    assert (c[0], s[0]) == pytest.approx(SCALAR.cos_sin(x), abs=1e-15 * max(1.0, abs(x)))
+
+
+@given(x=st.one_of(small, st.floats(-3.0, 3.0, allow_nan=False)))
+def test_sinc_agrees_to_rounding(x):
+    assert float(ARRAY.sinc(np.array([x]))[0]) == pytest.approx(SCALAR.sinc(x), rel=1e-15)
+
+
+@pytest.mark.parametrize("x", [0.0, -0.0, 1e-300, -1e-300, 5e-324])
+def test_sinc_at_and_near_zero_is_one(x):
+    assert SCALAR.sinc(x) == 1.0
+    assert float(ARRAY.sinc(np.array(x))) == 1.0
