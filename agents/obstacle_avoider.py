@@ -80,10 +80,11 @@ def outward_target(
     u_x, u_y = b_x - a_x, b_y - a_y
     u_len = ops.maximum(ops.hypot(u_x, u_y), _TINY)
     steep_enough = (u_x * n_x + u_y * n_y) >= u_len * math.sin(min_angle)
-    # Rotate n_A by ±(π/2 - β), towards B's side of the normal line.
-    turn = ops.where(n_x * u_y - n_y * u_x >= 0.0, 1.0, -1.0) * (0.5 * math.pi - min_angle)
-    w_x = n_x * ops.cos(turn) - n_y * ops.sin(turn)
-    w_y = n_x * ops.sin(turn) + n_y * ops.cos(turn)
+    # Rotate n_A by ±(π/2 - β), towards B's side of the normal line: cos = sin β, sin = ±cos β.
+    side = ops.where(n_x * u_y - n_y * u_x >= 0.0, 1.0, -1.0)
+    along, across = math.sin(min_angle), side * math.cos(min_angle)
+    w_x = n_x * along - n_y * across
+    w_y = n_x * across + n_y * along
     # The exit of the ray A + s w from the circle of radius `distance` about c (s > 0).
     half_b = d_a * (w_x * n_x + w_y * n_y)
     s = -half_b + ops.sqrt(ops.maximum(half_b * half_b + distance * distance - d_a * d_a, 0.0))

@@ -94,7 +94,6 @@ class Ops:
     wrap: Callable[[Any], Any]
     """An angle wrapped to ``[-pi, pi)``."""
     where: Callable[[Any, Any, Any], Any]
-    minimum: Callable[[Any, Any], Any]
     maximum: Callable[[Any, Any], Any]
     clip: Callable[[Any, Any, Any], Any]
 
@@ -110,7 +109,6 @@ SCALAR = Ops(
     cos_sin=_scalar_cos_sin,
     wrap=_scalar_wrap,
     where=_scalar_where,
-    minimum=min,
     maximum=max,
     clip=_scalar_clip,
 )
@@ -126,7 +124,6 @@ ARRAY = Ops(
     cos_sin=_array_cos_sin,
     wrap=_array_wrap,
     where=np.where,
-    minimum=np.minimum,
     maximum=np.maximum,
     clip=np.clip,
 )

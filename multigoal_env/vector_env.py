@@ -375,14 +375,6 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
             full[rows] = part
         return self._outputs
 
-    def outputs_at(self, states: np.ndarray) -> SafetyOutputs:
-        """The outputs of ``states`` ``(n, 3)`` in the layouts in force (robot by robot)."""
-        layouts = self.layouts
-        return batch_outputs(
-            np.asarray(states)[:, :2], layouts.goals, layouts.centers,
-            layouts.safety_distances, layouts.release_distances,
-        )  # fmt: skip
-
     @property
     def outputs(self) -> SafetyOutputs:
         """The outputs of the current states."""
