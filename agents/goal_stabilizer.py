@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.policy import AnalyticPolicy, check_fraction, check_gain
+from agents.policy import AnalyticPolicy, Point, Pose, check_fraction, check_gain
 from multigoal_env.action import ActionScaling
 from multigoal_env.mathops import ops_for
 from multigoal_env.observation import ObservedState
@@ -15,10 +15,16 @@ from multigoal_env.observation import ObservedState
 __all__ = ["GoalStabilizer", "goal_stabilizer_law"]
 
 
-def goal_stabilizer_law(
-    x: Any, y: Any, theta: Any, goal_x: Any, goal_y: Any, k1: float, kappa: float
-) -> tuple[Any, Any]:
-    """The go-to-goal law, elementwise (floats or arrays). See :class:`GoalStabilizer`."""
+def goal_stabilizer_law(pose: Pose, goal: Point, *, k1: float, kappa: float) -> tuple[Any, Any]:
+    """The go-to-goal law, elementwise (floats or arrays). See :class:`GoalStabilizer`.
+
+    :param pose: ``(x, y, θ)`` [m, m, rad], floats or arrays of one shape.
+    :param goal: ``(g_x, g_y)`` [m], broadcastable against the pose.
+    :param k1: gain :math:`k_1` [1/s].
+    :param kappa: :math:`\\kappa`, the heading tolerance as a fraction of π.
+    """
+    x, y, theta = pose
+    goal_x, goal_y = goal
     ops = ops_for(x, y, theta, goal_x, goal_y)
     dx, dy = x - goal_x, y - goal_y
     y1 = ops.hypot(dx, dy)
@@ -76,11 +82,11 @@ class GoalStabilizer(AnalyticPolicy):
     def act(self, state: Any, scenario: Any) -> tuple[float, float]:
         """``(v, ω)`` [m/s, rad/s] at ``state`` ``(x, y, θ)`` towards ``scenario.goal``."""
         goal = scenario.goal
-        return goal_stabilizer_law(
-            float(state[0]), float(state[1]), float(state[2]),
-            float(goal[0]), float(goal[1]), self.k1, self.kappa,
-        )  # fmt: skip
+        pose = (float(state[0]), float(state[1]), float(state[2]))
+        return goal_stabilizer_law(pose, (float(goal[0]), float(goal[1])), k1=self.k1, kappa=self.kappa)
 
     def _act_observed(self, observed: ObservedState, episode_start: np.ndarray | None) -> tuple[Any, Any]:
         s = observed.state
-        return goal_stabilizer_law(s[..., 0], s[..., 1], s[..., 2], 0.0, 0.0, self.k1, self.kappa)
+        return goal_stabilizer_law(
+            (s[..., 0], s[..., 1], s[..., 2]), (0.0, 0.0), k1=self.k1, kappa=self.kappa
+        )

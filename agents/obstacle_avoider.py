@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.policy import AnalyticPolicy, check_fraction, check_gain
+from agents.policy import AnalyticPolicy, Point, Pose, check_fraction, check_gain
 from multigoal_env.action import ActionScaling
 from multigoal_env.mathops import ops_for
 from multigoal_env.observation import ObservedState
@@ -19,9 +19,7 @@ __all__ = ["ObstacleAvoider", "obstacle_avoider_law", "outward_target", "target_
 _TINY = 1e-12
 
 
-def target_point(
-    a_x: Any, a_y: Any, goal_x: Any, goal_y: Any, c_x: Any, c_y: Any, distance: Any
-) -> tuple[Any, Any]:
+def target_point(a: Point, goal: Point, center: Point, distance: Any) -> Point:
     r"""The target point B for the activation point A, elementwise (floats or arrays).
 
     B lies on the circle about the goal through A (so the chord A→B never increases ``y1``), at
@@ -39,7 +37,13 @@ def target_point(
     farther than ``distance`` from c on the far side), :math:`a` is clipped to :math:`[-r, r]`:
     B is then the point of the circle about the goal nearest to meeting the other, on the line
     goal–c, never NaN.
+
+    :param a: the activation point A [m].
+    :param goal: the goal g [m].
+    :param center: the obstacle centre c [m].
+    :param distance: the distance of B from c [m].
     """
+    (a_x, a_y), (goal_x, goal_y), (c_x, c_y) = a, goal, center
     ops = ops_for(a_x, a_y, goal_x, goal_y, c_x, c_y, distance)
     u_x, u_y = c_x - goal_x, c_y - goal_y
     d = ops.maximum(ops.hypot(u_x, u_y), _TINY)
@@ -52,16 +56,7 @@ def target_point(
     return goal_x + a * u_x - side * h * u_y, goal_y + a * u_y + side * h * u_x
 
 
-def outward_target(
-    a_x: Any,
-    a_y: Any,
-    c_x: Any,
-    c_y: Any,
-    b_x: Any,
-    b_y: Any,
-    distance: Any,
-    min_angle: float,
-) -> tuple[Any, Any]:
+def outward_target(a: Point, center: Point, b: Point, distance: Any, *, min_angle: float) -> Point:
     r"""B, or a replacement at ``distance`` from c if A→B does not head out steeply enough.
 
     Along the segment A→B the distance to c grows monotonically exactly when A→B makes an
@@ -71,8 +66,13 @@ def outward_target(
     the point of the obstacle farthest from the goal, where the circle about the goal runs along
     the obstacle), the direction is turned towards :math:`n_A` to exactly
     :math:`\pi/2 - \beta`, on the side of B, and B moved along it to ``distance`` from c.
-    ``min_angle`` is :math:`\beta`.
+    :param a: the activation point A [m].
+    :param center: the obstacle centre c [m].
+    :param b: the target point B of :func:`target_point` [m].
+    :param distance: the distance of the target from c [m].
+    :param min_angle: :math:`\beta` [rad].
     """
+    (a_x, a_y), (c_x, c_y), (b_x, b_y) = a, center, b
     ops = ops_for(a_x, a_y, c_x, c_y, b_x, b_y, distance)
     n_x, n_y = a_x - c_x, a_y - c_y
     d_a = ops.maximum(ops.hypot(n_x, n_y), _TINY)
@@ -92,19 +92,18 @@ def outward_target(
 
 
 def obstacle_avoider_law(
-    x: Any,
-    y: Any,
-    theta: Any,
-    c_x: Any,
-    c_y: Any,
-    a_x: Any,
-    a_y: Any,
-    b_x: Any,
-    b_y: Any,
-    k2: float,
-    epsilon: float,
+    pose: Pose, center: Point, activation: Point, target: Point, *, k2: float, epsilon: float
 ) -> tuple[Any, Any]:
-    """The avoidance law towards the latched B, elementwise. See :class:`ObstacleAvoider`."""
+    """The avoidance law towards the latched B, elementwise. See :class:`ObstacleAvoider`.
+
+    :param pose: ``(x, y, θ)`` [m, m, rad].
+    :param center: the latched obstacle centre c [m].
+    :param activation: the activation point A [m].
+    :param target: the target point B [m].
+    :param k2: gain :math:`k_2` [1/s].
+    :param epsilon: :math:`\\varepsilon`, the heading tolerance as a fraction of π.
+    """
+    (x, y, theta), (c_x, c_y), (a_x, a_y), (b_x, b_y) = pose, center, activation, target
     ops = ops_for(x, y, theta, c_x, c_y, a_x, a_y, b_x, b_y)
     to_b_x, to_b_y = b_x - x, b_y - y
     alpha = ops.wrap(ops.atan2(to_b_y, to_b_x) - theta)
@@ -256,8 +255,9 @@ class ObstacleAvoider(AnalyticPolicy):
         active = r > 0.0
         distance = np.hypot(x - c[:, 0], y - c[:, 1])
         target = self.target_distance(distance, r, br)
-        b_x, b_y = target_point(x, y, goal[..., 0], goal[..., 1], c[:, 0], c[:, 1], target)
-        b_x, b_y = outward_target(x, y, c[:, 0], c[:, 1], b_x, b_y, target, self.min_angle)
+        a, center = (x, y), (c[:, 0], c[:, 1])
+        b = target_point(a, (goal[..., 0], goal[..., 1]), center, target)
+        b_x, b_y = outward_target(a, center, b, target, min_angle=self.min_angle)
         return np.stack([c[:, 0], c[:, 1], x, y, b_x, b_y, active], axis=-1)
 
     def latch_batch(self, states: np.ndarray, layouts: Any, trigger_states: np.ndarray) -> np.ndarray:
@@ -278,8 +278,9 @@ class ObstacleAvoider(AnalyticPolicy):
     def act_batch(self, states: np.ndarray, latch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(v, ω)`` arrays for robots at ``states`` ``(n, 3)`` with latch rows ``(n, 7)``."""
         c_x, c_y, a_x, a_y, b_x, b_y, active = latch.T
+        pose = (states[:, 0], states[:, 1], states[:, 2])
         v, omega = obstacle_avoider_law(
-            states[:, 0], states[:, 1], states[:, 2], c_x, c_y, a_x, a_y, b_x, b_y, self.k2, self.epsilon
+            pose, (c_x, c_y), (a_x, a_y), (b_x, b_y), k2=self.k2, epsilon=self.epsilon
         )
         return np.where(active > 0.0, v, 0.0), np.where(active > 0.0, omega, 0.0)
 
@@ -292,10 +293,9 @@ class ObstacleAvoider(AnalyticPolicy):
         obstacle arrays (a decoded observation's layout).
         """
         probe = state if trigger_state is None else trigger_state
-        self._latch = self.latch_batch(
-            np.array([[float(state[0]), float(state[1])]]), _one_layout(scenario),
-            np.array([[float(probe[0]), float(probe[1])]]),
-        )  # fmt: skip
+        position = np.array([[float(state[0]), float(state[1])]])
+        probe_position = np.array([[float(probe[0]), float(probe[1])]])
+        self._latch = self.latch_batch(position, _one_layout(scenario), probe_position)
 
     def act(self, state: Any, scenario: Any) -> tuple[float, float]:
         """``(v, ω)`` [m/s, rad/s] at ``state`` towards the latched B (latched now if need be)."""
@@ -304,10 +304,10 @@ class ObstacleAvoider(AnalyticPolicy):
         c_x, c_y, a_x, a_y, b_x, b_y, active = self._latch[0].tolist()
         if not active:
             return 0.0, 0.0
+        pose = (float(state[0]), float(state[1]), float(state[2]))
         return obstacle_avoider_law(
-            float(state[0]), float(state[1]), float(state[2]),
-            c_x, c_y, a_x, a_y, b_x, b_y, self.k2, self.epsilon,
-        )  # fmt: skip
+            pose, (c_x, c_y), (a_x, a_y), (b_x, b_y), k2=self.k2, epsilon=self.epsilon
+        )
 
     def _act_observed(self, observed: ObservedState, episode_start: np.ndarray | None) -> tuple[Any, Any]:
         """From observations: latch on the first call, and again where ``episode_start``."""

@@ -10,7 +10,12 @@ from multigoal_env.action import ActionScaling
 from multigoal_env.observation import ObservedState, decode
 from multigoal_env.validation import is_real, positive
 
-__all__ = ["AnalyticPolicy", "check_fraction", "check_gain"]
+__all__ = ["AnalyticPolicy", "Point", "Pose", "check_fraction", "check_gain"]
+
+Point = tuple[Any, Any]
+"""A point ``(x, y)`` [m] as two floats, or two arrays of one shape (a batch of points)."""
+Pose = tuple[Any, Any, Any]
+"""A pose ``(x, y, θ)`` [m, m, rad] as three floats, or three arrays of one shape."""
 
 
 def check_gain(name: str, value: Any) -> float:

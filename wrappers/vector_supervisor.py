@@ -8,14 +8,10 @@ import numpy as np
 from gymnasium.vector import VectorWrapper
 
 from agents.obstacle_avoider import ObstacleAvoider
-from multigoal_env.outputs import batch_clearance, in_safe_set
 from multigoal_env.vector_env import MultigoalUnicycleVectorEnv
-from wrappers.supervisor import NOMINAL, SAFE, transition
-from wrappers.supervisor_wrapper import SupervisorSettings
+from wrappers.shield import BatchPlant, BatchSafeController, ShieldCore, ShieldSettings, check_safe_controller
 
 __all__ = ["VectorSupervisorWrapper"]
-
-_KEYS = ("supervisor_mode", "overridden", "switches", "switch_count", "dwell_time")
 
 
 class VectorSupervisorWrapper(VectorWrapper):
@@ -29,7 +25,9 @@ class VectorSupervisorWrapper(VectorWrapper):
     starts a new episode (at reset, or by autoreset) starts the supervisor afresh.
 
     :param env: the native vector environment.
-    :param safe_controller: an :class:`agents.ObstacleAvoider` (default gains by default).
+    :param safe_controller: the mode-2 controller, a :class:`wrappers.shield.BatchSafeController`
+        (checked at construction, ``TypeError`` naming what is missing); an
+        :class:`agents.ObstacleAvoider` with default gains by default.
     :param dwell_time: ``τ_D`` [s], or ``None`` for the avoider's, per robot and layout.
     :param trigger: ``"predictive"`` or ``"reactive"``.
     :param override_penalty: subtracted from the reward of overridden steps.
@@ -38,7 +36,7 @@ class VectorSupervisorWrapper(VectorWrapper):
     def __init__(
         self,
         env: MultigoalUnicycleVectorEnv,
-        safe_controller: ObstacleAvoider | None = None,
+        safe_controller: BatchSafeController | None = None,
         dwell_time: float | None = None,
         trigger: str = "predictive",
         override_penalty: float = 0.0,
@@ -49,128 +47,71 @@ class VectorSupervisorWrapper(VectorWrapper):
                 "VectorSupervisorWrapper wraps a MultigoalUnicycleVectorEnv, actually: "
                 f"{type(env.unwrapped).__name__}"
             )
-        settings = SupervisorSettings(
-            trigger=trigger, dwell_time=dwell_time, override_penalty=override_penalty
-        )
+        settings = ShieldSettings(trigger=trigger, dwell_time=dwell_time, override_penalty=override_penalty)
         if safe_controller is None:
             safe_controller = ObstacleAvoider()
-        elif not isinstance(safe_controller, ObstacleAvoider):
-            raise ValueError(
-                f"Expected `safe_controller` to be an ObstacleAvoider, actually: {safe_controller!r}"
-            )
-        self.safe_controller = safe_controller
+        self.safe_controller = check_safe_controller(safe_controller, batched=True)
         self.trigger = settings.trigger
         self.override_penalty = settings.override_penalty
-        self._fixed_dwell = settings.dwell_time
         self._base: MultigoalUnicycleVectorEnv = env.unwrapped
-        n = self.num_envs
-        self.mode = np.full(n, NOMINAL, dtype=np.int8)
-        """The supervisor's mode for the coming step, per robot."""
-        self.switch_time = np.zeros(n)
-        self.switch_count = np.zeros(n, dtype=np.int64)
-        self.dwell_time = np.zeros(n)
-        self.latch = np.zeros((n, 7))
-        """Per robot: the latched obstacle centre, activation point A and target B, and a flag."""
-        self._all = np.ones(n, dtype=bool)
+        self.core = ShieldCore(BatchPlant(self._base, self.safe_controller), settings)
+        """The shield core, on arrays of one entry per robot (:mod:`wrappers.shield`)."""
+        self._all = np.ones(self.num_envs, dtype=bool)
         self._all.flags.writeable = False
 
-    def _start(self, rows: np.ndarray) -> None:
-        """The initial-mode rule for robots starting an episode now."""
-        base = self._base
-        if self._fixed_dwell is None:
-            self.dwell_time[rows] = self.safe_controller.dwell_times(base.layouts)[rows]
-        else:
-            self.dwell_time[rows] = self._fixed_dwell
-        in_x1 = base.outputs.in_x1[rows]
-        self.mode[rows] = np.where(in_x1, NOMINAL, SAFE).astype(np.int8)
-        self.switch_time[rows] = base.time[rows]
-        self.switch_count[rows] = 0
-        safe = rows[~in_x1]
-        if len(safe):
-            self._latch(safe, base.states[safe])
+    @property
+    def mode(self) -> np.ndarray:
+        """The supervisor's mode for the coming step, per robot: 1 nominal, 2 safe."""
+        return self.core.mode
 
-    def _latch(self, rows: np.ndarray, trigger_states: np.ndarray) -> None:
+    @property
+    def switch_count(self) -> np.ndarray:
+        """Switches in each robot's episode so far."""
+        return self.core.switch_count
+
+    @property
+    def dwell_time(self) -> np.ndarray:
+        """:math:`\\tau_D` in force, per robot [s]."""
+        return self.core.dwell_time
+
+    def _start(self, starting: np.ndarray) -> None:
         base = self._base
-        layouts = base.layouts
-        sub = type(layouts)(
-            layouts.goals[rows], layouts.centers[rows],
-            layouts.safety_distances[rows], layouts.release_distances[rows],
-        )  # fmt: skip
-        self.latch[rows] = self.safe_controller.latch_batch(base.states[rows], sub, trigger_states)
+        self.core.start(starting, base.outputs, base.time, base.states)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
         mask = None if options is None else options.get("reset_mask")
-        rows = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask)
-        self._start(rows)
-        self._add_info(info, switches=np.zeros(self.num_envs, dtype=np.int64))
+        self._start(self._all if mask is None else np.asarray(mask, dtype=bool))
+        n = self.num_envs
+        self._add_masks(
+            info, self.core.info(switches=np.zeros(n, dtype=np.int64), overridden=np.zeros(n, dtype=bool))
+        )
         return obs, info
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         base = self._base
-        nominal = base.read_actions(actions)
-        outputs = base.outputs
-        leaves = ~outputs.in_x2
-        look_states = None
-        if self.trigger == "predictive":
-            look_states = base.predict_states(nominal, validated=True)
-            layouts = base.layouts
-            look_clearance = batch_clearance(look_states[:, :2], layouts.centers, layouts.safety_distances)
-            leaves = leaves | ~in_safe_set(look_clearance)
-        step = transition(self.mode, self.switch_time, base.time, outputs.in_x1, leaves, self.dwell_time)
-        engaged = np.flatnonzero(step.engaged)
-        if len(engaged):
-            trigger_states = base.states[engaged]
-            if look_states is not None:
-                predicted = outputs.in_x2[engaged]  # in X2 now: the look-ahead triggered
-                trigger_states = np.where(predicted[:, None], look_states[engaged], trigger_states)
-            self._latch(engaged, trigger_states)
-        self.mode, self.switch_time = step.mode, step.switch_time
-        self.switch_count = self.switch_count + step.switches
-        overridden = self.mode == SAFE
-        nominal32 = nominal.astype(np.float32)
-        applied = nominal32
-        safe = np.flatnonzero(overridden)
-        if len(safe):  # the avoidance law, for the robots it drives
-            v, omega = self.safe_controller.act_batch(base.states[safe], self.latch[safe])
-            applied = nominal32.copy()
-            applied[safe] = base.action_scaling.to_action(v, omega)
-        acted = {
-            "supervisor_mode": self.mode.copy(),
-            "overridden": overridden,
-            "switches": step.switches,
-            "switch_count": self.switch_count.copy(),
-            "dwell_time": self.dwell_time.copy(),
-            "nominal_action": nominal32,
-            "applied_action": applied,
-        }
-        obs, rewards, terminated, truncated, info = self.env.step(applied)
-        if self.override_penalty:
-            rewards = rewards - self.override_penalty * overridden
+        core = self.core
+        decision = core.decide(actions, base.outputs, base.time, base.states)
+        acted = core.step_info(decision)
+        obs, rewards, terminated, truncated, info = self.env.step(decision.applied)
+        rewards = core.penalise(rewards, decision.overridden)
         if "final_info" in info:  # SAME_STEP autoreset: the step's own info, for the robots that ended
             info["final_info"].update({key: value.copy() for key, value in acted.items()})
-        fresh = np.flatnonzero(base.steps == 0)  # robots that start an episode with this step
-        if len(fresh):
+        fresh = base.steps == 0  # robots that start an episode with this step
+        if fresh.any():
             self._start(fresh)
-            acted["supervisor_mode"][fresh] = self.mode[fresh]
-            acted["overridden"] = overridden.copy()
-            acted["overridden"][fresh] = False
-            acted["switches"] = step.switches.copy()
-            acted["switches"][fresh] = 0
-            acted["switch_count"][fresh] = 0
-            acted["dwell_time"][fresh] = self.dwell_time[fresh]
-        info.update(acted)
-        for key in acted:
-            info["_" + key] = self._all
+            acted.update(
+                core.info(
+                    switches=np.where(fresh, 0, decision.switches),
+                    overridden=decision.overridden & ~fresh,
+                )
+            )
+        self._add_masks(info, acted)
         return obs, rewards, terminated, truncated, info
 
-    def _add_info(self, info: dict[str, Any], *, switches: np.ndarray) -> None:
-        info["supervisor_mode"] = self.mode.copy()
-        info["overridden"] = np.zeros(self.num_envs, dtype=bool)
-        info["switches"] = switches
-        info["switch_count"] = self.switch_count.copy()
-        info["dwell_time"] = self.dwell_time.copy()
-        for key in _KEYS:
+    def _add_masks(self, info: dict[str, Any], entries: dict[str, Any]) -> None:
+        info.update(entries)
+        for key in entries:
             info["_" + key] = self._all

@@ -39,7 +39,7 @@ def test_law_closed_form(alpha, v, omega):
 
 def test_law_at_the_goal_is_zero_not_nan():
     assert GoalStabilizer().act((0.0, 0.0, 1.0), GOAL_ONLY) == (0.0, 0.0)
-    v, omega = goal_stabilizer_law(np.zeros(3), np.zeros(3), np.ones(3), 0.0, 0.0, 5.0, 1 / 3)
+    v, omega = goal_stabilizer_law((np.zeros(3), np.zeros(3), np.ones(3)), (0.0, 0.0), k1=5.0, kappa=1 / 3)
     np.testing.assert_array_equal(v, 0.0)
     np.testing.assert_array_equal(omega, 0.0)
 
@@ -52,8 +52,10 @@ def test_goal_need_not_be_the_origin():
 
 @given(x=coords, y=coords, theta=angles)
 def test_batch_law_equals_scalar_law(x, y, theta):
-    scalar = goal_stabilizer_law(x, y, theta, 0.5, -0.5, 5.0, 1 / 3)
-    array = goal_stabilizer_law(np.array([x]), np.array([y]), np.array([theta]), 0.5, -0.5, 5.0, 1 / 3)
+    scalar = goal_stabilizer_law((x, y, theta), (0.5, -0.5), k1=5.0, kappa=1 / 3)
+    array = goal_stabilizer_law(
+        (np.array([x]), np.array([y]), np.array([theta])), (0.5, -0.5), k1=5.0, kappa=1 / 3
+    )
     assert (array[0][0], array[1][0]) == pytest.approx(scalar, abs=1e-12)
 
 

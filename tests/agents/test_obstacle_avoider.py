@@ -27,7 +27,7 @@ def test_target_point_geometry(bearing, depth):
     c, g = np.array([0.5, 0.5]), np.zeros(2)
     a = c + (0.5 - depth) * np.array([math.cos(bearing), math.sin(bearing)])
     distance = 0.555
-    b = np.array(target_point(a[0], a[1], 0.0, 0.0, c[0], c[1], distance))
+    b = np.array(target_point((a[0], a[1]), (0.0, 0.0), (c[0], c[1]), distance))
     assert np.linalg.norm(b - g) == pytest.approx(np.linalg.norm(a - g), abs=1e-12)
     assert np.linalg.norm(b - c) == pytest.approx(distance, abs=1e-9)
     side_a, side_b = cross(c - g, a - g), cross(c - g, b - g)
@@ -37,17 +37,17 @@ def test_target_point_geometry(bearing, depth):
 def test_target_point_on_the_line_goal_centre_goes_left():
     # A between the goal and c (the paper's point D): footnote 3, a deterministic side.
     d = 0.5 - 0.5 / math.sqrt(2)
-    b = target_point(d, d, 0.0, 0.0, 0.5, 0.5, 0.555)
+    b = target_point((d, d), (0.0, 0.0), (0.5, 0.5), 0.555)
     assert cross((0.5, 0.5), b) > 0.0  # left of goal -> c
     assert math.dist(b, (0.5, 0.5)) == pytest.approx(0.555)
 
 
 def test_target_point_without_intersection_is_finite_on_the_line():
     # A far beyond c on the line: the circles do not meet; B falls back onto the line.
-    b = target_point(3.0, 3.0, 0.0, 0.0, 0.5, 0.5, 0.555)
+    b = target_point((3.0, 3.0), (0.0, 0.0), (0.5, 0.5), 0.555)
     assert np.all(np.isfinite(b))
     assert b == pytest.approx((3.0, 3.0))
-    b = target_point(0.0, 0.0, 0.0, 0.0, 0.5, 0.5, 0.555)  # A at the goal
+    b = target_point((0.0, 0.0), (0.0, 0.0), (0.5, 0.5), 0.555)  # A at the goal
     assert b == pytest.approx((0.0, 0.0))
 
 
@@ -55,9 +55,9 @@ def test_target_point_without_intersection_is_finite_on_the_line():
 def test_outward_target_heads_out_steeply_enough(bearing, depth):
     c = np.array([0.5, 0.5])
     a = c + (0.5 - depth) * np.array([math.cos(bearing), math.sin(bearing)])
-    b_paper = np.array(target_point(a[0], a[1], 0.0, 0.0, c[0], c[1], 0.555))
+    b_paper = np.array(target_point((a[0], a[1]), (0.0, 0.0), (c[0], c[1]), 0.555))
     beta = 1.5 * math.pi / 24
-    b = np.array(outward_target(a[0], a[1], c[0], c[1], b_paper[0], b_paper[1], 0.555, beta))
+    b = np.array(outward_target((a[0], a[1]), (c[0], c[1]), (b_paper[0], b_paper[1]), 0.555, min_angle=beta))
     assert np.linalg.norm(b - c) == pytest.approx(0.555, abs=1e-9)
     direction = (b - a) / np.linalg.norm(b - a)
     normal = (a - c) / np.linalg.norm(a - c)
@@ -77,7 +77,7 @@ def run_aligned_phase(alpha0, dt=0.0005, seconds=0.25, law=obstacle_avoider_law)
     for _ in range(round(seconds / dt)):
         x, y, theta = env.state
         alphas.append(wrap_angle(math.atan2(b[1] - y, b[0] - x) - theta))
-        v, omega = law(x, y, theta, *c, *a, *b, 5.0, 1.0 / 24.0)
+        v, omega = law((x, y, theta), c, a, b, k2=5.0, epsilon=1.0 / 24.0)
         env.step(env.action_scaling.to_action(v, omega))
     return np.arange(len(alphas)) * dt, np.array(alphas)
 
@@ -88,8 +88,9 @@ def test_erratum_1_derived_feed_forward_gives_exponential_decay(alpha0):
     np.testing.assert_allclose(alpha, alpha0 * np.exp(-5.0 * t), atol=2e-3 * abs(alpha0))
 
 
-def printed_law(x, y, theta, c_x, c_y, a_x, a_y, b_x, b_y, k2, epsilon):
+def printed_law(pose, center, activation, target, *, k2, epsilon):
     """The printed paper's law: feed-forward sin(α) |B - p| / y2, i.e. sin(α) |B - p| |p - c|."""
+    (x, y, theta), (c_x, c_y), (b_x, b_y) = pose, center, target
     alpha = wrap_angle(math.atan2(b_y - y, b_x - x) - theta)
     aligned = abs(alpha) <= epsilon * math.pi
     v = math.hypot(x - c_x, y - c_y) if aligned else 0.0
@@ -179,7 +180,7 @@ def test_predict_from_observations_equals_act(bearing, distance, theta):
     assert out.in_x2 and not out.in_x1
     assume(abs(x - y) > 1e-4)  # off the line goal-centre, where float32 may flip B's side
     # ... and off the boundary where outward_target starts to turn B.
-    b_paper = np.array(target_point(x, y, 0.0, 0.0, 0.5, 0.5, 0.555))
+    b_paper = np.array(target_point((x, y), (0.0, 0.0), (0.5, 0.5), 0.555))
     normal = np.array([x - 0.5, y - 0.5]) / math.hypot(x - 0.5, y - 0.5)
     steepness = np.dot(b_paper - (x, y), normal) / np.linalg.norm(b_paper - (x, y))
     assume(abs(steepness - math.sin(1.5 * math.pi / 24)) > 1e-4)

@@ -101,8 +101,11 @@ def test_supervisor_never_hands_back_inside_the_release_distance():
 def test_record_constructor_args_for_the_spec():
     env = make(trigger="reactive", override_penalty=0.5, dwell_time=0.3)
     assert env.spec.additional_wrappers[-1].kwargs == {
-        "safe_controller": None, "dwell_time": 0.3, "trigger": "reactive", "override_penalty": 0.5,
-    }  # fmt: skip
+        "safe_controller": None,
+        "dwell_time": 0.3,
+        "trigger": "reactive",
+        "override_penalty": 0.5,
+    }
 
 
 @pytest.mark.parametrize(
@@ -125,8 +128,15 @@ def test_record_constructor_args_for_the_spec():
         ),
         (
             {"safe_controller": "avoid"},
-            ValueError,
-            "Expected `safe_controller` to have act(state, scenario)",
+            TypeError,
+            "Expected `safe_controller` to implement SafeController (reset, act, dwell_time), "
+            "actually: str has no reset, act, dwell_time",
+        ),
+        (
+            {"safe_controller": GoalStabilizer()},
+            TypeError,
+            "Expected `safe_controller` to implement SafeController (reset, act, dwell_time), "
+            "actually: GoalStabilizer has no dwell_time",
         ),
         ({"shield": True}, TypeError, "shield"),
     ],

@@ -108,8 +108,10 @@ def test_a_robot_that_restarts_starts_the_supervisor_afresh():
         ),
         (
             {"safe_controller": GoalStabilizer()},
-            ValueError,
-            "Expected `safe_controller` to be an ObstacleAvoider",
+            TypeError,
+            "Expected `safe_controller` to implement BatchSafeController (reset, act, dwell_time, "
+            "latch_batch, act_batch, dwell_times), actually: GoalStabilizer has no dwell_time, "
+            "latch_batch, act_batch, dwell_times",
         ),
     ],
 )

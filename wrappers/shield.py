@@ -1,0 +1,353 @@
+r"""The shield core: what every supervisor wrapper does at a step, written once.
+
+A shield wrapper stands between a nominal policy and the environment. At every step it reads the
+nominal action exactly as the environment will apply it, decides with the switching rule of paper
+eq. (9) (:func:`wrappers.supervisor.transition`) whether the nominal policy or the safe controller
+acts, latches the safe controller on activation, and reports what it did in ``info``. The single
+and the vector wrapper differ only in how the plant is read and how the controllers are evaluated
+(plain floats for one robot, arrays for a batch); that difference lives in two small *plant
+adapters* (:class:`SinglePlant`, :class:`BatchPlant`), and the decision sequence, the
+bookkeeping and the ``info`` keys live in :class:`ShieldCore`.
+
+The decision at time :math:`t_k`, robot by robot:
+
+1. :math:`a^{nom}` = the nominal action as applied (validated, clipped, cast to the action
+   space's dtype: the prediction below is made with exactly what the environment receives);
+2. ``leaves`` = the state is outside :math:`X_2`, or (``trigger="predictive"``) the nominal action
+   would take it outside :math:`X_2` by :math:`t_{k+1}` (exact zero-order-hold prediction);
+3. the mode for the coming period from eq. (9), with the dwell time :math:`\tau_D`;
+4. on (re-)activation, the safe controller latches; its *trigger state* is the state that left
+   :math:`X_2`: the current one, or the predicted one if the current state is still inside;
+5. the applied action: nominal in mode 1, the safe controller's in mode 2.
+
+:class:`SafeController` is the protocol of the mode-2 controller (and :class:`BatchSafeController`
+its batched form, for the vector wrapper); :func:`check_safe_controller` checks it once, at
+construction, the same way for both wrappers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from multigoal_env.action import read_action
+from multigoal_env.mathops import ops_for
+from multigoal_env.outputs import batch_clearance, in_safe_set
+from multigoal_env.validation import non_negative
+from wrappers.supervisor import NOMINAL, SAFE, transition
+
+__all__ = [
+    "INFO_KEYS",
+    "STEP_INFO_KEYS",
+    "TRIGGERS",
+    "BatchPlant",
+    "BatchSafeController",
+    "Decision",
+    "SafeController",
+    "ShieldCore",
+    "ShieldSettings",
+    "SinglePlant",
+    "check_safe_controller",
+]
+
+TRIGGERS = ("predictive", "reactive")
+"""``"predictive"``: also switch when the nominal action would leave X2 within the step;
+``"reactive"``: the paper's rule, on the current state only."""
+
+INFO_KEYS = ("supervisor_mode", "overridden", "switches", "switch_count", "dwell_time")
+"""What a supervisor wrapper adds to ``info`` on every reset and step."""
+STEP_INFO_KEYS = (*INFO_KEYS, "nominal_action", "applied_action")
+"""What it adds on every step."""
+
+
+@runtime_checkable
+class SafeController(Protocol):
+    """The mode-2 controller of a supervisor wrapper, for one robot.
+
+    ``reset`` is called on every activation (the supervisor switching to mode 2), with the state
+    that left X2 as ``trigger_state``; ``act`` gives the inputs ``(v, ω)`` [m/s, rad/s];
+    ``dwell_time`` is the :math:`\\tau_D` that the controller needs on the scenario.
+    :class:`agents.ObstacleAvoider` is the paper's.
+    """
+
+    def reset(self, state: Any, scenario: Any, *, trigger_state: Any = None) -> None: ...
+
+    def act(self, state: Any, scenario: Any) -> tuple[float, float]: ...
+
+    def dwell_time(self, scenario: Any) -> float: ...
+
+
+@runtime_checkable
+class BatchSafeController(SafeController, Protocol):
+    """A :class:`SafeController` that also acts for a batch of robots (the vector wrapper's).
+
+    ``latch_batch(states, layouts, trigger_states)`` returns one latch row per robot,
+    ``act_batch(states, latch)`` the inputs ``(v, ω)`` as arrays, ``dwell_times(layouts)`` one
+    :math:`\\tau_D` per layout.
+    """
+
+    def latch_batch(self, states: np.ndarray, layouts: Any, trigger_states: np.ndarray) -> np.ndarray: ...
+
+    def act_batch(self, states: np.ndarray, latch: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def dwell_times(self, layouts: Any) -> np.ndarray: ...
+
+
+_SINGLE_METHODS = ("reset", "act", "dwell_time")
+_BATCH_METHODS = (*_SINGLE_METHODS, "latch_batch", "act_batch", "dwell_times")
+
+
+def check_safe_controller(controller: Any, *, batched: bool) -> Any:
+    """``controller`` if it has every method of the (batched) protocol, else ``TypeError``.
+
+    :param controller: the candidate mode-2 controller.
+    :param batched: check :class:`BatchSafeController` (the vector wrapper) instead of
+        :class:`SafeController`.
+    """
+    required = _BATCH_METHODS if batched else _SINGLE_METHODS
+    missing = [name for name in required if not callable(getattr(controller, name, None))]
+    if missing:
+        protocol = "BatchSafeController" if batched else "SafeController"
+        raise TypeError(
+            f"Expected `safe_controller` to implement {protocol} ({', '.join(required)}), "
+            f"actually: {type(controller).__name__} has no {', '.join(missing)}"
+        )
+    return controller
+
+
+@dataclass(frozen=True)
+class ShieldSettings:
+    """What every supervisor wrapper takes, validated once.
+
+    :param trigger: ``"predictive"`` or ``"reactive"`` (:data:`TRIGGERS`).
+    :param dwell_time: :math:`\\tau_D` [s], or None for the safe controller's, derived per layout.
+    :param override_penalty: subtracted from the reward on overridden steps.
+    """
+
+    trigger: str = "predictive"
+    dwell_time: float | None = None
+    override_penalty: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.trigger not in TRIGGERS:
+            raise ValueError(f"Expected `trigger` in {TRIGGERS}, actually: {self.trigger!r}")
+        object.__setattr__(self, "override_penalty", non_negative("override_penalty", self.override_penalty))
+        if self.dwell_time is not None:
+            object.__setattr__(self, "dwell_time", non_negative("dwell_time", self.dwell_time))
+
+    @property
+    def predictive(self) -> bool:
+        return self.trigger == "predictive"
+
+
+class Decision:
+    """What the core decided for one step (floats and bools, or arrays of them)."""
+
+    __slots__ = ("applied", "mode", "nominal", "overridden", "switches")
+
+    def __init__(self, nominal: Any, applied: Any, mode: Any, overridden: Any, switches: Any) -> None:
+        self.nominal = nominal
+        """The nominal action as the environment would apply it (clipped, action dtype)."""
+        self.applied = applied
+        """The action handed to the environment."""
+        self.mode = mode
+        """The mode for this step: 1 nominal, 2 safe."""
+        self.overridden = overridden
+        """The safe controller acted."""
+        self.switches = switches
+        """Switches decided at this step: 0, 1 or 2 (a release and a new activation)."""
+
+
+class SinglePlant:
+    """The plant adapter for one :class:`~multigoal_env.MultigoalUnicycleEnv`: plain floats."""
+
+    batched = False
+
+    def __init__(self, base: Any, controller: SafeController) -> None:
+        self.base = base
+        self.controller = controller
+        self.dtype = base.action_space.dtype
+
+    def zeros(self, dtype: type = float) -> Any:
+        return dtype(0)
+
+    def read(self, action: Any) -> np.ndarray:
+        return np.array(read_action(action), dtype=self.dtype)
+
+    def look_ahead(self, nominal: np.ndarray) -> tuple[bool, Any]:
+        """Whether the step under ``nominal`` ends outside X2, and the predicted state."""
+        base = self.base
+        predicted = base.predict_state(nominal)
+        return not base.outputs_at(predicted).in_x2, predicted
+
+    def dwell_time(self) -> float:
+        return self.controller.dwell_time(self.base.scenario)
+
+    def latch(self, engaged: bool, trigger_states: Any) -> None:
+        if engaged:
+            base = self.base
+            self.controller.reset(base.state, base.scenario, trigger_state=trigger_states)
+
+    def act(self, safe: bool, nominal: np.ndarray) -> np.ndarray:
+        if not safe:
+            return nominal
+        base = self.base
+        v, omega = self.controller.act(base.state, base.scenario)
+        return base.action_scaling.to_action(v, omega)
+
+
+class BatchPlant:
+    """The plant adapter for a :class:`~multigoal_env.MultigoalUnicycleVectorEnv`: arrays."""
+
+    batched = True
+
+    def __init__(self, base: Any, controller: BatchSafeController) -> None:
+        self.base = base
+        self.controller = controller
+        self.latch_rows = np.zeros((base.num_envs, 7))
+        """Per robot: the safe controller's latch (obstacle, activation point A, target B, flag)."""
+        self.dtype = base.single_action_space.dtype
+
+    def zeros(self, dtype: type = float) -> np.ndarray:
+        return np.zeros(self.base.num_envs, dtype=dtype)
+
+    def read(self, actions: Any) -> np.ndarray:
+        return self.base.read_actions(actions).astype(self.dtype)
+
+    def look_ahead(self, nominal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        base = self.base
+        predicted = base.predict_states(nominal.astype(np.float64), validated=True)
+        layouts = base.layouts
+        clearance = batch_clearance(predicted[:, :2], layouts.centers, layouts.safety_distances)
+        return ~in_safe_set(clearance), predicted
+
+    def dwell_time(self) -> np.ndarray:
+        return self.controller.dwell_times(self.base.layouts)
+
+    def latch(self, engaged: np.ndarray, trigger_states: np.ndarray) -> None:
+        rows = np.flatnonzero(engaged)
+        if len(rows):
+            base = self.base
+            layouts = base.layouts
+            subset = type(layouts)(
+                layouts.goals[rows],
+                layouts.centers[rows],
+                layouts.safety_distances[rows],
+                layouts.release_distances[rows],
+            )
+            self.latch_rows[rows] = self.controller.latch_batch(
+                base.states[rows], subset, trigger_states[rows]
+            )
+
+    def act(self, safe: np.ndarray, nominal: np.ndarray) -> np.ndarray:
+        rows = np.flatnonzero(safe)
+        if not len(rows):
+            return nominal
+        base = self.base
+        v, omega = self.controller.act_batch(base.states[rows], self.latch_rows[rows])
+        applied = nominal.copy()
+        applied[rows] = base.action_scaling.to_action(v, omega)
+        return applied
+
+
+class ShieldCore:
+    """Eq. (9) around a plant adapter: the mode, the clock, the count, and the decision.
+
+    The state is held as the adapter's kind of value: floats for :class:`SinglePlant`, arrays of
+    one entry per robot for :class:`BatchPlant`. Both wrappers call :meth:`start` for robots that
+    start an episode and :meth:`decide` before every environment step.
+
+    :param plant: the plant adapter.
+    :param settings: the validated wrapper settings.
+    """
+
+    def __init__(self, plant: SinglePlant | BatchPlant, settings: ShieldSettings) -> None:
+        self.plant = plant
+        self.settings = settings
+        self.mode: Any = plant.zeros(int) + NOMINAL
+        """The mode for the coming step: 1 nominal, 2 safe (per robot for a batch)."""
+        self.switch_time: Any = plant.zeros()
+        """The time ``t_j`` of the last switch [s]."""
+        self.switch_count: Any = plant.zeros(int)
+        """Switches since the episode started."""
+        self.dwell_time: Any = plant.zeros() + (0.0 if settings.dwell_time is None else settings.dwell_time)
+        """:math:`\\tau_D` in force [s]."""
+
+    def start(self, starting: Any, outputs: Any, time: Any, states: Any) -> None:
+        """The initial-mode rule of eq. (9) for the robots that start an episode now.
+
+        Mode 1 in X1; mode 2, with the safe controller latched at ``states``, otherwise.
+
+        :param starting: ``True`` for one robot; a mask of the robots for a batch.
+        :param outputs: the current :class:`~multigoal_env.outputs.SafetyOutputs`.
+        :param time: now [s] (per robot for a batch).
+        :param states: the current state(s) ``(x, y, θ)``.
+        """
+        where = ops_for(starting).where
+        if self.settings.dwell_time is None:
+            self.dwell_time = where(starting, self.plant.dwell_time(), self.dwell_time)
+        in_x1 = outputs.in_x1
+        self.mode = where(starting, where(in_x1, NOMINAL, SAFE), self.mode)
+        self.switch_time = where(starting, time, self.switch_time)
+        self.switch_count = where(starting, 0, self.switch_count)
+        self.plant.latch(starting & (in_x1 ^ True), states)
+
+    def decide(self, action: Any, outputs: Any, time: Any, states: Any) -> Decision:
+        """The action to apply for the step starting now.
+
+        :param action: the nominal action(s), as the policy gave them.
+        :param outputs: the current :class:`~multigoal_env.outputs.SafetyOutputs`.
+        :param time: now [s] (per robot for a batch).
+        :param states: the current state(s) ``(x, y, θ)``.
+        """
+        plant = self.plant
+        nominal = plant.read(action)
+        in_x2 = outputs.in_x2
+        leaves = in_x2 ^ True  # not in X2 (for a bool or a bool array)
+        trigger_states = states
+        if self.settings.predictive:
+            look_leaves, predicted = plant.look_ahead(nominal)
+            leaves = leaves | look_leaves
+            # The state that left X2: the predicted one while the current one is inside.
+            if plant.batched:
+                trigger_states = np.where(in_x2[:, None], predicted, states)
+            elif in_x2:
+                trigger_states = predicted
+        step = transition(self.mode, self.switch_time, time, outputs.in_x1, leaves, self.dwell_time)
+        self.mode, self.switch_time = step.mode, step.switch_time
+        self.switch_count = self.switch_count + step.switches
+        plant.latch(step.engaged, trigger_states)
+        overridden = step.mode == SAFE
+        applied = plant.act(overridden, nominal)
+        return Decision(nominal, applied, step.mode, overridden, step.switches)
+
+    def info(self, *, switches: Any, overridden: Any) -> dict[str, Any]:
+        """The :data:`INFO_KEYS` entries (copies of the core's arrays for a batch)."""
+        return {
+            "supervisor_mode": _copy(self.mode),
+            "overridden": overridden,
+            "switches": switches,
+            "switch_count": _copy(self.switch_count),
+            "dwell_time": _copy(self.dwell_time),
+        }
+
+    def step_info(self, decision: Decision) -> dict[str, Any]:
+        """The :data:`STEP_INFO_KEYS` entries for ``decision``."""
+        info = self.info(switches=decision.switches, overridden=decision.overridden)
+        info["nominal_action"] = decision.nominal
+        applied = decision.applied
+        info["applied_action"] = applied.copy() if applied is decision.nominal else applied
+        return info
+
+    def penalise(self, reward: Any, overridden: Any) -> Any:
+        """The reward less ``override_penalty`` on overridden steps."""
+        penalty = self.settings.override_penalty
+        if not penalty:
+            return reward
+        return reward - penalty * overridden
+
+
+def _copy(value: Any) -> Any:
+    return value.copy() if isinstance(value, np.ndarray) else value
