@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from stable_baselines3 import PPO
+if TYPE_CHECKING:  # imported by load_pretrained alone: listing or describing models stays light
+    from stable_baselines3 import PPO
 
 __all__ = ["MODELS", "MODELS_DIR", "load_pretrained", "model_card"]
 
@@ -36,10 +37,18 @@ def _path(name: str) -> Path:
 
 
 def load_pretrained(name: str) -> PPO:
-    """The shipped model ``name`` (one of :data:`MODELS`), on the CPU."""
+    """The shipped model ``name``, on the CPU.
+
+    :param name: one of :data:`MODELS`.
+    """
+    from stable_baselines3 import PPO
+
     return PPO.load(_path(name), device="cpu")
 
 
 def model_card(name: str) -> dict[str, Any]:
-    """The card of model ``name``: configuration, command, training time, evaluation."""
+    """The card of model ``name``: configuration, command, training time, evaluation.
+
+    :param name: one of :data:`MODELS`.
+    """
     return json.loads(_path(name).with_suffix(".json").read_text(encoding="utf-8"))

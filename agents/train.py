@@ -5,7 +5,7 @@
 trains on ``--n-envs`` copies (``SubprocVecEnv`` when more than one; each wrapped in SB3's
 ``Monitor`` with the safety cost and the success recorded), evaluates during training with an
 ``EvalCallback`` on its own seeds, shows a progress bar, writes TensorBoard logs when asked, then
-saves the model and evaluates it on held-out starts (:data:`agents.evaluation.EVALUATION_SEED`
+saves the model and evaluates it on held-out starts (:data:`agents.rollout.EVALUATION_SEED`
 onwards, disjoint from the training seeds ``seed + i``). Under ``--supervised`` the environment
 is ``SupervisorWrapper(env, override_penalty=...)``, and the held-out evaluation too is supervised.
 
@@ -21,28 +21,45 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from gymnasium.vector import AutoresetMode
-from stable_baselines3 import PPO, SAC
-from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
-from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
 import multigoal_env
-from agents.evaluation import EVALUATION_SEED, Summary, evaluate
+from agents.metrics import Summary
+from agents.rollout import EVALUATION_SEED, evaluate
 from multigoal_env import MultigoalUnicycleVectorEnv
-from wrappers import SB3VecEnv, SupervisorWrapper, VectorSupervisorWrapper
+from wrappers import SupervisorWrapper, VectorSupervisorWrapper
 
-__all__ = ["ALGORITHMS", "TrainConfig", "TrainResult", "main", "train"]
+# Stable-Baselines3 (and torch with it) is imported in the functions that train, so that
+# ``--help`` and the configuration's checks do not load it.
+if TYPE_CHECKING:
+    from stable_baselines3.common.base_class import BaseAlgorithm
+    from stable_baselines3.common.callbacks import BaseCallback
 
-ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
+__all__ = ["ALGORITHMS", "TrainConfig", "TrainResult", "algorithm_class", "main", "train"]
+
+ALGORITHMS = ("ppo", "sac")
+"""The algorithms offered: Stable-Baselines3's PPO and SAC (:func:`algorithm_class`)."""
 ENV_IDS = {scenario: env_id for env_id, scenario in multigoal_env.ENV_IDS.items()}
 MONITOR_KEYWORDS = ("episode_cost", "is_success")
 VEC_ENVS = ("subproc", "native")
 CALLBACK_EVAL_SEED = 500_000
 """Seed of the EvalCallback's environments (their own stream, apart from training and held-out)."""
+
+
+def algorithm_class(name: str) -> type[BaseAlgorithm]:
+    """The Stable-Baselines3 class of algorithm ``name``.
+
+    :param name: one of :data:`ALGORITHMS`.
+    """
+    from stable_baselines3 import PPO, SAC
+
+    classes: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
+    if name not in classes:
+        raise ValueError(f"Expected `algo` in {sorted(ALGORITHMS)}, actually: {name!r}")
+    return classes[name]
+
 
 # Hyperparameters that trained well here (see the README's table of shipped models).
 DEFAULT_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
@@ -77,6 +94,7 @@ class TrainConfig:
     :param vec_env: ``"subproc"``: ``n_envs`` single environments in subprocesses (SB3's
         ``make_vec_env``); ``"native"``: the native vector environment (and batched supervisor)
         through :class:`wrappers.SB3VecEnv`, in this process.
+    :param hyperparameters: keywords of the algorithm, over :data:`DEFAULT_HYPERPARAMETERS`.
     """
 
     algo: str = "ppo"
@@ -132,7 +150,13 @@ class TrainConfig:
 
 @dataclass(frozen=True)
 class TrainResult:
-    """A trained model, where it went, and how it did on held-out starts."""
+    """A trained model, where it went, and how it did on held-out starts.
+
+    :param model: the trained model.
+    :param path: where it was saved (``.zip``; its card is the ``.json`` beside it).
+    :param seconds: the training time [s].
+    :param evaluation: the held-out evaluation.
+    """
 
     model: BaseAlgorithm
     path: Path
@@ -141,6 +165,9 @@ class TrainResult:
 
 
 def _make_env(config: TrainConfig, *, n_envs: int, seed: int, monitor: bool) -> Any:
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
     # One class for training and callback evaluation (SB3 warns otherwise).
     return make_vec_env(
         config.env_id,
@@ -154,10 +181,16 @@ def _make_env(config: TrainConfig, *, n_envs: int, seed: int, monitor: bool) -> 
 
 
 def _make_native_env(config: TrainConfig, *, n_envs: int, seed: int) -> Any:
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from wrappers import SB3VecEnv
+
     env: Any = MultigoalUnicycleVectorEnv(
-        n_envs, scenario=config.scenario, max_episode_steps=multigoal_env.MAX_EPISODE_STEPS,
+        n_envs,
+        scenario=config.scenario,
+        max_episode_steps=multigoal_env.MAX_EPISODE_STEPS,
         autoreset_mode=AutoresetMode.SAME_STEP,
-    )  # fmt: skip
+    )
     if config.supervised:
         env = VectorSupervisorWrapper(env, override_penalty=config.override_penalty)
     vec = VecMonitor(SB3VecEnv(env), info_keywords=MONITOR_KEYWORDS)
@@ -169,8 +202,12 @@ def train(config: TrainConfig, out: Path | str, *, callbacks: Sequence[BaseCallb
     """Train, save to ``out`` (with ``out``'s ``.json`` beside it: the configuration, the command,
     the training time and the held-out evaluation), and evaluate.
 
-    ``callbacks`` run beside the ``EvalCallback`` (e.g. to watch the training infos).
+    :param config: what to train.
+    :param out: where to save the model (``.zip`` is added when missing).
+    :param callbacks: run beside the ``EvalCallback`` (e.g. to watch the training infos).
     """
+    from stable_baselines3.common.callbacks import CallbackList, EvalCallback
+
     out = Path(out)
     if out.suffix != ".zip":
         out = out.with_suffix(".zip")
@@ -179,10 +216,15 @@ def train(config: TrainConfig, out: Path | str, *, callbacks: Sequence[BaseCallb
     env = make(config, n_envs=config.n_envs, seed=config.seed)
     eval_env = make(config, n_envs=1, seed=CALLBACK_EVAL_SEED + config.seed)
     hyperparameters = {**DEFAULT_HYPERPARAMETERS[config.algo], **config.hyperparameters}
-    model = ALGORITHMS[config.algo](
-        "MlpPolicy", env, seed=config.seed, device="cpu", verbose=0,
-        tensorboard_log=config.tensorboard, **hyperparameters,
-    )  # fmt: skip
+    model = algorithm_class(config.algo)(
+        "MlpPolicy",
+        env,
+        seed=config.seed,
+        device="cpu",
+        verbose=0,
+        tensorboard_log=config.tensorboard,
+        **hyperparameters,
+    )
     callback = EvalCallback(
         eval_env,
         n_eval_episodes=10,
@@ -203,9 +245,12 @@ def train(config: TrainConfig, out: Path | str, *, callbacks: Sequence[BaseCallb
     seconds = time.perf_counter() - start
     model.save(out)
     summary = evaluate(
-        model, scenario=config.scenario, episodes=config.eval_episodes, seed=EVALUATION_SEED,
+        model,
+        scenario=config.scenario,
+        episodes=config.eval_episodes,
+        seed=EVALUATION_SEED,
         supervised=config.supervised,
-    ).summary  # fmt: skip
+    ).summary
     record = {
         "config": {k: v for k, v in asdict(config).items() if k not in ("tensorboard", "progress_bar")},
         "command": config.command(out.name),
@@ -222,9 +267,11 @@ def main(argv: Sequence[str] | None = None) -> TrainResult:
     )
     parser.add_argument("--algo", choices=sorted(ALGORITHMS), default="ppo")
     parser.add_argument(
-        "--supervised", action=argparse.BooleanOptionalAction, default=False,
+        "--supervised",
+        action=argparse.BooleanOptionalAction,
+        default=False,
         help="train under SupervisorWrapper (default: the bare environment)",
-    )  # fmt: skip
+    )
     parser.add_argument("--scenario", choices=sorted(ENV_IDS), default="paper")
     parser.add_argument("--timesteps", type=int, default=300_000)
     parser.add_argument("--seed", type=int, default=0)
@@ -235,19 +282,28 @@ def main(argv: Sequence[str] | None = None) -> TrainResult:
     parser.add_argument("--tensorboard", default=None, help="directory for TensorBoard logs")
     parser.add_argument("--no-progress-bar", action="store_true")
     parser.add_argument(
-        "--vec-env", choices=VEC_ENVS, default="subproc",
+        "--vec-env",
+        choices=VEC_ENVS,
+        default="subproc",
         help="subprocesses of single envs, or the native vector env in this process",
-    )  # fmt: skip
+    )
     parser.add_argument("--out", type=Path, required=True, help="where to save the model (.zip)")
     args = parser.parse_args(argv)
     try:
         config = TrainConfig(
-            algo=args.algo, supervised=args.supervised, scenario=args.scenario,
-            timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
-            override_penalty=args.override_penalty, eval_episodes=args.eval_episodes,
-            eval_freq=args.eval_freq, tensorboard=args.tensorboard,
-            progress_bar=not args.no_progress_bar, vec_env=args.vec_env,
-        )  # fmt: skip
+            algo=args.algo,
+            supervised=args.supervised,
+            scenario=args.scenario,
+            timesteps=args.timesteps,
+            seed=args.seed,
+            n_envs=args.n_envs,
+            override_penalty=args.override_penalty,
+            eval_episodes=args.eval_episodes,
+            eval_freq=args.eval_freq,
+            tensorboard=args.tensorboard,
+            progress_bar=not args.no_progress_bar,
+            vec_env=args.vec_env,
+        )
     except ValueError as error:
         parser.error(str(error))
     result = train(config, args.out)

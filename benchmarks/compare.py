@@ -6,7 +6,8 @@
 evaluates every (policy, supervisor, scenario, disturbance) cell over the same episodes (same
 starts, layouts and disturbance sequences for every policy), prints the table, and writes
 ``results.csv``, ``results.json`` and three plots to ``--out``. The metrics are defined in the
-README; the functions behind the command are in :mod:`benchmarks.suite`.
+README; the functions behind the command are in :mod:`benchmarks.cells` (the cells and how each
+is run), :mod:`benchmarks.reports` (the table and files) and :mod:`benchmarks.plots`.
 """
 
 from __future__ import annotations
@@ -20,20 +21,12 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from benchmarks.suite import (
-    POLICIES,
-    SUPERVISION,
-    Cell,
-    CellResult,
-    markdown_table,
-    plot_clearance,
-    plot_failure_rates,
-    plot_trajectories,
-    run_cell,
-    write_csv,
-    write_json,
-)
+from benchmarks.cells import POLICIES, SUPERVISION, Cell, CellResult, run_cell
+from benchmarks.plots import plot_clearance, plot_failure_rates, plot_trajectories
+from benchmarks.reports import markdown_table, write_csv, write_json
 from multigoal_env import SCENARIO_NAMES
+
+__all__ = ["DEFAULT_DISTURBANCES", "main", "run"]
 
 DEFAULT_DISTURBANCES = (0.0, 0.25, 0.5)
 
@@ -52,7 +45,14 @@ def _run(args: tuple[Cell, int, int]) -> CellResult:
 def run(
     cells: Sequence[Cell], *, episodes: int, seed: int, workers: int, progress: bool = True
 ) -> list[CellResult]:
-    """Every cell, in ``workers`` processes, with a progress bar over the episodes."""
+    """Every cell, in ``workers`` processes, with a progress bar over the episodes.
+
+    :param cells: the cells.
+    :param episodes: episodes per cell.
+    :param seed: the benchmark's seed.
+    :param workers: processes (1: in this one).
+    :param progress: show the progress bar.
+    """
     from tqdm.auto import tqdm
 
     jobs = [(cell, episodes, seed) for cell in cells]
@@ -83,9 +83,12 @@ def main(argv: Sequence[str] | None = None) -> list[CellResult]:
     parser.add_argument("--supervisors", nargs="+", choices=list(SUPERVISION), default=list(SUPERVISION))
     parser.add_argument("--episodes", type=int, default=500, help="episodes per cell")
     parser.add_argument(
-        "--disturbance", type=float, nargs="+", default=list(DEFAULT_DISTURBANCES),
+        "--disturbance",
+        type=float,
+        nargs="+",
+        default=list(DEFAULT_DISTURBANCES),
         help="uniform input disturbance bounds D: |d_v| <= D m/s, |d_ω| <= D rad/s (0: none)",
-    )  # fmt: skip
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("results/compare"))
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
@@ -114,10 +117,15 @@ def main(argv: Sequence[str] | None = None) -> list[CellResult]:
     print(markdown_table(results))
     print()
     config: dict[str, Any] = {
-        "policies": args.policies, "scenarios": args.scenarios, "supervisors": args.supervisors,
-        "episodes": args.episodes, "disturbances": args.disturbance, "seed": args.seed,
-        "workers": args.workers, "elapsed_seconds": round(elapsed, 1),
-    }  # fmt: skip
+        "policies": args.policies,
+        "scenarios": args.scenarios,
+        "supervisors": args.supervisors,
+        "episodes": args.episodes,
+        "disturbances": args.disturbance,
+        "seed": args.seed,
+        "workers": args.workers,
+        "elapsed_seconds": round(elapsed, 1),
+    }
     written = [
         write_csv(args.out / "results.csv", results),
         write_json(args.out / "results.json", results, config),

@@ -3,7 +3,7 @@
 ``python -m benchmarks.models [--episodes 500]``
 
 evaluates every model of :data:`agents.pretrained.MODELS` on its scenario, alone and under the
-supervisor (predictive trigger), over episodes from :data:`agents.evaluation.EVALUATION_SEED`
+supervisor (predictive trigger), over episodes from :data:`agents.rollout.EVALUATION_SEED`
 on (seeds training never used), and prints each model's reproducing command and the training
 time measured when it was trained (from its card).
 """
@@ -13,22 +13,31 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 
-from agents import load_pretrained
-from agents.evaluation import EVALUATION_SEED, Summary, evaluate
-from agents.pretrained import MODELS, model_card
+from agents.metrics import Summary
+from agents.pretrained import MODELS, load_pretrained, model_card
+from agents.rollout import EVALUATION_SEED, evaluate
 
 __all__ = ["evaluate_models", "main"]
 
 
 def evaluate_models(episodes: int, *, names: Sequence[str] = tuple(MODELS)) -> list[tuple[str, str, Summary]]:
-    """``(model, "alone" | "supervised", summary)`` for every model and both settings."""
+    """``(model, "alone" | "supervised", summary)`` for every model and both settings.
+
+    :param episodes: held-out episodes per row.
+    :param names: the models, from :data:`agents.pretrained.MODELS`.
+    """
     rows = []
     for name in names:
         card = model_card(name)
         model = load_pretrained(name)
         for supervised in (False, True):
-            result = evaluate(model, scenario=card["config"]["scenario"], episodes=episodes,
-                              seed=EVALUATION_SEED, supervised=supervised)  # fmt: skip
+            result = evaluate(
+                model,
+                scenario=card["config"]["scenario"],
+                episodes=episodes,
+                seed=EVALUATION_SEED,
+                supervised=supervised,
+            )
             rows.append((name, "supervised" if supervised else "alone", result.summary))
     return rows
 

@@ -8,7 +8,8 @@ models (a fresh uniform draw every step; a constant bias of full magnitude), and
 ``D`` the worst violation depth, the failure rate and the final distance to the goal. Theorem 1
 says that the last two grow with ``D`` (the ``γ(D)`` terms of (11)-(13)) and vanish at ``D = 0``.
 To measure where ``y1`` settles, episodes here do not end at the goal: they run for the whole time
-limit (the goal tolerance is set to 1 µm), and the final distance is ``y1`` at the end.
+limit (the goal tolerance is set to 1 µm), and the final distance is ``y1`` at the end. The
+sweep is :func:`benchmarks.disturbance_sweep.sweep`; the plot, :func:`benchmarks.plots.plot_sweep`.
 """
 
 from __future__ import annotations
@@ -16,109 +17,13 @@ from __future__ import annotations
 import argparse
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
-from agents import GoalStabilizer
-from agents.evaluation import Summary, evaluate
-from benchmarks.output import write_atomically, write_text_atomically
-from benchmarks.suite import episode_seed
-from multigoal_env import ConstantBiasDisturbance, UniformDisturbance
+from benchmarks.disturbance_sweep import DEFAULT_LEVELS, SweepPoint, sweep, where_the_shield_breaks
+from benchmarks.output import write_text_atomically
+from benchmarks.plots import plot_sweep
 
-__all__ = ["MODELS", "SweepPoint", "main", "plot_sweep", "sweep", "where_the_shield_breaks"]
-
-MODELS = {"uniform": UniformDisturbance, "bias": ConstantBiasDisturbance}
-DEFAULT_LEVELS = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 0.75, 1.0)
-SETTLE_STEPS = 400
-"""Episode length of the sweep: 20 s at dt = 0.05, long enough to settle from every start."""
-
-
-@dataclass(frozen=True)
-class SweepPoint:
-    """One (model, trigger, D) point of the sweep."""
-
-    model: str
-    trigger: str
-    level: float
-    summary: Summary
-
-    def row(self) -> dict[str, Any]:
-        return {"model": self.model, "trigger": self.trigger, "D": self.level, **self.summary.as_dict()}
-
-
-def sweep(
-    levels: Sequence[float],
-    *,
-    models: Sequence[str] = tuple(MODELS),
-    triggers: Sequence[str] = ("predictive", "reactive"),
-    scenario: str = "paper",
-    episodes: int = 200,
-    seed: int = 0,
-) -> list[SweepPoint]:
-    """The supervised go-to-goal controller at every level, model and trigger, on the same episodes."""
-    points = []
-    for model in models:
-        for trigger in triggers:
-            for level in levels:
-                disturbance = MODELS[model](speed=level, turn_rate=level) if level > 0 else None
-                result = evaluate(
-                    GoalStabilizer(), scenario=scenario, episodes=episodes, seed=episode_seed(seed),
-                    supervised=True, trigger=trigger, disturbance=disturbance,
-                    max_episode_steps=SETTLE_STEPS, env_kwargs={"goal_tolerance": 1e-6},
-                )  # fmt: skip
-                points.append(SweepPoint(model, trigger, float(level), result.summary))
-    return points
-
-
-def where_the_shield_breaks(points: Sequence[SweepPoint]) -> dict[tuple[str, str], float | None]:
-    """The smallest ``D`` with a violating episode, per (model, trigger); None if none broke it."""
-    found: dict[tuple[str, str], float | None] = {}
-    for p in sorted(points, key=lambda p: p.level):
-        key = (p.model, p.trigger)
-        found.setdefault(key, None)
-        if found[key] is None and p.summary.failure.k > 0:
-            found[key] = p.level
-    return found
-
-
-def plot_sweep(path: Path, points: Sequence[SweepPoint], *, scenario: str) -> Path:
-    """Worst violation depth, failure rate (Wilson 95 % band) and final distance against ``D``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
-    styles = {"predictive": "-", "reactive": "--"}
-    colours = {"uniform": "#1f5fbf", "bias": "#c0392b"}
-    for model, trigger in sorted({(p.model, p.trigger) for p in points}):
-        series = sorted(
-            (p for p in points if (p.model, p.trigger) == (model, trigger)), key=lambda p: p.level
-        )
-        d = [p.level for p in series]
-        style = {"color": colours.get(model), "ls": styles.get(trigger), "marker": "o", "ms": 4}
-        label = f"{model}, {trigger}"
-        axes[0].plot(d, [p.summary.max_violation_depth for p in series], label=label, **style)
-        rates = [p.summary.failure for p in series]
-        axes[1].plot(d, [r.value for r in rates], label=label, **style)
-        axes[1].fill_between(d, [r.interval[0] for r in rates], [r.interval[1] for r in rates],
-                             color=colours.get(model), alpha=0.12)  # fmt: skip
-        axes[2].plot(d, [p.summary.final_distance for p in series], label=label, **style)
-    axes[0].set_ylabel("worst violation depth [m]")
-    axes[1].set_ylabel("failure rate (episodes with a violation)")
-    axes[1].set_ylim(-0.02, 1.02)
-    axes[2].set_ylabel("mean final distance to the goal y1 [m]")
-    axes[2].set_yscale("symlog", linthresh=1e-3)
-    for ax in axes:
-        ax.set_xlabel("disturbance bound D  (|d_v| <= D m/s, |d_ω| <= D rad/s)")
-        ax.grid(alpha=0.3)
-    axes[0].legend(title="model, trigger", fontsize=8)
-    fig.suptitle(f"go-to-goal controller under the supervisor, {scenario} scenario, 20 s episodes")
-    fig.tight_layout()
-    out = write_atomically(path, lambda p: fig.savefig(p, dpi=110))
-    plt.close(fig)
-    return out
+__all__ = ["main"]
 
 
 def main(argv: Sequence[str] | None = None) -> list[SweepPoint]:
@@ -152,9 +57,14 @@ def main(argv: Sequence[str] | None = None) -> list[SweepPoint]:
         s = p.summary
         low, high = s.failure.interval
         cells = (
-            p.model, p.trigger, f"{p.level:g}", f"{s.failure.value:.3f} [{low:.3f}, {high:.3f}]",
-            f"{s.max_violation_depth:.4f}", f"{s.violating_steps_per_episode:.2f}", f"{s.final_distance:.4f}",
-        )  # fmt: skip
+            p.model,
+            p.trigger,
+            f"{p.level:g}",
+            f"{s.failure.value:.3f} [{low:.3f}, {high:.3f}]",
+            f"{s.max_violation_depth:.4f}",
+            f"{s.violating_steps_per_episode:.2f}",
+            f"{s.final_distance:.4f}",
+        )
         print("| " + " | ".join(cells) + " |")
     print()
     for (model, trigger), level in where_the_shield_breaks(points).items():

@@ -25,7 +25,13 @@ __all__ = ["main", "soak"]
 
 
 def soak(robots: int, steps: int, *, scenario: str = "clutter", marks: int = 10) -> dict[str, object]:
-    """Run and measure; returns the memory marks [bytes], episode count and finiteness."""
+    """Run and measure; returns the memory marks [bytes], episode count and finiteness.
+
+    :param robots: robots stepped side by side.
+    :param steps: steps of the batch.
+    :param scenario: the scenario name.
+    :param marks: memory readings over the run.
+    """
     env = VectorSupervisorWrapper(
         MultigoalUnicycleVectorEnv(robots, scenario=scenario, max_episode_steps=600)
     )
@@ -47,9 +53,12 @@ def soak(robots: int, steps: int, *, scenario: str = "clutter", marks: int = 10)
     finally:
         tracemalloc.stop()
     return {
-        "robot_steps": robots * steps, "episodes": episodes, "finite": finite, "memory": memory,
+        "robot_steps": robots * steps,
+        "episodes": episodes,
+        "finite": finite,
+        "memory": memory,
         "seconds": time.perf_counter() - start,
-    }  # fmt: skip
+    }
 
 
 def main(argv: Sequence[str] | None = None) -> dict[str, object]:
@@ -64,8 +73,10 @@ def main(argv: Sequence[str] | None = None) -> dict[str, object]:
         parser.error("--robots and --steps must be positive")
     result = soak(args.robots, args.steps, scenario=args.scenario)
     memory = [m / 2**20 for m in result["memory"]]  # type: ignore[union-attr]
-    print(f"{result['robot_steps']:,} supervised robot-steps ({result['episodes']:,} episodes) "
-          f"in {result['seconds']:.1f} s; all finite: {result['finite']}")  # fmt: skip
+    print(
+        f"{result['robot_steps']:,} supervised robot-steps ({result['episodes']:,} episodes) "
+        f"in {result['seconds']:.1f} s; all finite: {result['finite']}"
+    )
     print("traced memory [MiB] at each tenth: " + ", ".join(f"{m:.2f}" for m in memory))
     print(f"growth from the first mark to the last: {memory[-1] - memory[0]:+.3f} MiB")
     return result

@@ -39,7 +39,11 @@ TARGETS = {
 
 
 def cases(*, scale: float = 1.0, sizes: Sequence[int] = (64, 1024, 8192)) -> list[Case]:
-    """The cases of the table; ``scale`` shrinks the step counts (tests use a small one)."""
+    """The cases of the table.
+
+    :param scale: shrinks the step counts (tests use a small one).
+    :param sizes: the batch sizes of the native vector environment.
+    """
 
     def steps(n: int) -> int:
         return max(2, round(n * scale))
@@ -70,7 +74,11 @@ def cases(*, scale: float = 1.0, sizes: Sequence[int] = (64, 1024, 8192)) -> lis
 
 
 def ratios(by_name: dict[str, Measurement], largest: int = 8192) -> dict[str, float]:
-    """The ratios of :data:`TARGETS`, from the best rounds."""
+    """The ratios of :data:`TARGETS`, from the best rounds.
+
+    :param by_name: the measurements, by case name.
+    :param largest: the largest batch measured.
+    """
     pendulum = by_name["Pendulum-v1"].best
     single = by_name[ENV_ID]
     return {
@@ -88,7 +96,11 @@ def ratios(by_name: dict[str, Measurement], largest: int = 8192) -> dict[str, fl
 
 def like_for_like(by_name: dict[str, Measurement], largest: int = 8192) -> float:
     """The batched supervisor's steps per second over the single supervised env's (no target:
-    the target above compares with the bare single env, the stricter reading)."""
+    the target above compares with the bare single env, the stricter reading).
+
+    :param by_name: the measurements, by case name.
+    :param largest: the largest batch measured.
+    """
     return (
         by_name[f"native + VectorSupervisorWrapper, N={largest}"].steps_per_second
         / by_name[f"{ENV_ID} + SupervisorWrapper"].steps_per_second
@@ -139,8 +151,10 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     )
     print()
     print(f"peak memory, {largest.name} (tracemalloc, build + 20 steps): {peak / 2**20:.1f} MiB")
-    print(f"best of {args.rounds} interleaved rounds; {platform.processor() or platform.machine()}, "
-          f"Python {platform.python_version()}, NumPy {np.__version__}")  # fmt: skip
+    print(
+        f"best of {args.rounds} interleaved rounds; {platform.processor() or platform.machine()}, "
+        f"Python {platform.python_version()}, NumPy {np.__version__}"
+    )
 
     result = {
         "measurements": [

@@ -35,7 +35,12 @@ class Case:
 
 @dataclass(frozen=True)
 class Measurement:
-    """The rounds of one case: seconds per ``step`` call, and robots per call."""
+    """The rounds of one case: seconds per ``step`` call, and robots per call.
+
+    :param name: the case's name.
+    :param batch: robots per ``step`` call.
+    :param seconds_per_call: each round's mean time of a call [s].
+    """
 
     name: str
     batch: int
@@ -74,7 +79,13 @@ class _Runner:
 
 
 def measure(cases: list[Case], *, rounds: int = 5, seed: int = 0, warmup: int = 20) -> list[Measurement]:
-    """Time every case over ``rounds`` interleaved rounds."""
+    """Time every case over ``rounds`` interleaved rounds.
+
+    :param cases: the environments to time.
+    :param rounds: the rounds; each case is scored by its best.
+    :param seed: the seed of the resets and of the random actions.
+    :param warmup: untimed steps of every case before the first round.
+    """
     runners = [_Runner(case, seed) for case in cases]
     for runner in runners:
         runner.run(warmup)
@@ -92,7 +103,11 @@ def measure(cases: list[Case], *, rounds: int = 5, seed: int = 0, warmup: int = 
 
 def peak_memory(case: Case, *, seed: int = 0) -> int:
     """Peak bytes allocated (Python and NumPy, by ``tracemalloc``) while building and stepping
-    ``case``'s environment for ``case.steps`` calls."""
+    ``case``'s environment for ``case.steps`` calls.
+
+    :param case: the environment.
+    :param seed: the seed of the reset and of the random actions.
+    """
     gc.collect()
     tracemalloc.start()
     try:

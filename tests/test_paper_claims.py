@@ -12,9 +12,10 @@ import numpy as np
 import pytest
 
 from agents import ObstacleAvoider
-from benchmarks.paper_figure import simulate
+from agents.recording import record_go_to_goal
 
-PERIODS = (0.05, 0.005)
+# The small period takes ten times the steps (some 30 s for the grid): the slow tier runs it.
+PERIODS = (0.05, pytest.param(0.005, marks=pytest.mark.slow))
 RHO, BIG_R = 0.5, 0.55
 MARGIN = ObstacleAvoider().margin * (BIG_R - RHO)
 
@@ -36,8 +37,13 @@ def line_to_goal_clearance(start):
 
 @cache
 def runs(dt, trigger):
-    return simulate(grid(), supervised=trigger is not None, dt=dt, trigger=trigger or "reactive",
-                    max_steps=round(30.0 / dt))  # fmt: skip
+    return record_go_to_goal(
+        grid(),
+        supervised=trigger is not None,
+        dt=dt,
+        trigger=trigger or "reactive",
+        max_steps=round(30.0 / dt),
+    )
 
 
 @pytest.mark.parametrize("trigger", ["predictive", "reactive"])

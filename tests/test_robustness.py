@@ -32,8 +32,14 @@ def test_predictive_shield_holds_against_any_nominal_policy(policy, scenario):
 
 @pytest.mark.parametrize("scenario", ["paper", "clutter"])
 def test_reactive_shield_lets_through_at_most_one_step(scenario):
-    result = evaluate(AdversarialPolicy(), scenario=scenario, episodes=EPISODES, seed=7_000_000,
-                      supervised=True, trigger="reactive")  # fmt: skip
+    result = evaluate(
+        AdversarialPolicy(),
+        scenario=scenario,
+        episodes=EPISODES,
+        seed=7_000_000,
+        supervised=True,
+        trigger="reactive",
+    )
     assert 0.0 < result.summary.max_violation_depth <= 3.0 * 0.05  # max_speed · dt
 
 
@@ -70,7 +76,7 @@ def test_target_point_lies_out_at_the_release_distance_on_the_activation_side(sc
     avoider = ObstacleAvoider()
     distance = avoider.target_distance(rho * (1.0 - depth), rho, big_r)
     assert distance == pytest.approx(big_r + avoider.margin * (big_r - rho))
-    b = np.array(target_point(a[0], a[1], g[0], g[1], cx, cy, distance))
+    b = np.array(target_point(tuple(a), tuple(g), (cx, cy), distance))
     # On the circle about the goal through A, at the target distance, on A's side of goal-c.
     assert np.linalg.norm(b - g) == pytest.approx(np.linalg.norm(a - g), abs=1e-9)
     assert np.linalg.norm(b - (cx, cy)) == pytest.approx(distance, abs=1e-9)
@@ -80,7 +86,7 @@ def test_target_point_lies_out_at_the_release_distance_on_the_activation_side(sc
     assert side_a * side_b >= -1e-12
     # The latched target (turned outwards when the chord runs along the obstacle) keeps the
     # target distance.
-    turned = np.array(outward_target(a[0], a[1], cx, cy, b[0], b[1], distance, avoider.min_angle))
+    turned = np.array(outward_target(tuple(a), (cx, cy), tuple(b), distance, min_angle=avoider.min_angle))
     assert np.linalg.norm(turned - (cx, cy)) == pytest.approx(distance, abs=1e-9)
 
 
@@ -125,6 +131,7 @@ def test_env_and_wrapper_survive_pickling_mid_episode(make, dumps):
         np.testing.assert_array_equal(r_a, r_b)
 
 
+@pytest.mark.slow
 def test_a_long_supervised_batch_stays_finite_with_flat_memory():
     import tracemalloc
 

@@ -29,10 +29,18 @@ class CountCosts(BaseCallback):
         return True
 
 
+@pytest.mark.slow
 def test_supervised_training_never_violates_and_saves_a_model_that_predicts(tmp_path):
     counter = CountCosts()
-    config = TrainConfig(algo="ppo", supervised=True, timesteps=4096, n_envs=2, eval_episodes=20,
-                         eval_freq=2048, progress_bar=False)  # fmt: skip
+    config = TrainConfig(
+        algo="ppo",
+        supervised=True,
+        timesteps=4096,
+        n_envs=2,
+        eval_episodes=20,
+        eval_freq=2048,
+        progress_bar=False,
+    )
     result = train(config, tmp_path / "model.zip", callbacks=[counter])
     assert counter.steps >= 4096 and counter.overridden > 0
     assert counter.cost == 0.0  # the predictive shield held during all of training
@@ -45,20 +53,37 @@ def test_supervised_training_never_violates_and_saves_a_model_that_predicts(tmp_
     assert card["evaluation"]["episodes"] == 20 and card["evaluation"]["failure_rate"] == 0.0
 
 
+@pytest.mark.slow
 def test_supervised_training_on_the_native_vector_env(tmp_path):
     counter = CountCosts()
-    config = TrainConfig(supervised=True, timesteps=4096, n_envs=8, eval_episodes=10, eval_freq=4096,
-                         progress_bar=False, vec_env="native")  # fmt: skip
+    config = TrainConfig(
+        supervised=True,
+        timesteps=4096,
+        n_envs=8,
+        eval_episodes=10,
+        eval_freq=4096,
+        progress_bar=False,
+        vec_env="native",
+    )
     result = train(config, tmp_path / "native.zip", callbacks=[counter])
     assert counter.steps >= 4096 and counter.cost == 0.0 and counter.overridden > 0
     assert "--vec-env native" in json.loads(result.path.with_suffix(".json").read_text())["command"]
 
 
+@pytest.mark.slow
 def test_the_command_with_sac_on_the_bare_clutter_scenario(tmp_path, capsys):
-    train_module.main([
-        "--algo", "sac", "--no-supervised", "--scenario", "clutter", "--timesteps", "300",
-        "--n-envs", "1", "--eval-episodes", "4", "--no-progress-bar", "--out", str(tmp_path / "sac"),
-    ])  # fmt: skip
+    train_module.main(
+        [
+            *("--algo", "sac"),
+            "--no-supervised",
+            *("--scenario", "clutter"),
+            *("--timesteps", "300"),
+            *("--n-envs", "1"),
+            *("--eval-episodes", "4"),
+            "--no-progress-bar",
+            *("--out", str(tmp_path / "sac")),
+        ]
+    )
     printed = capsys.readouterr().out
     assert "saved" in printed and "held-out evaluation (4 episodes" in printed
     assert isinstance(SAC.load(tmp_path / "sac.zip", device="cpu"), SAC)

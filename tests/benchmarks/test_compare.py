@@ -7,7 +7,9 @@ import re
 import pytest
 
 from benchmarks import compare
-from benchmarks.suite import Cell, episode_seed, markdown_table, run_cell
+from benchmarks.cells import Cell, episode_seed, run_cell
+from benchmarks.plots import plot_failure_rates
+from benchmarks.reports import markdown_table
 
 
 @pytest.mark.parametrize(
@@ -46,13 +48,21 @@ def test_a_cell_of_the_papers_method():
 
 def run_cli(tmp_path, name, *extra):
     out = tmp_path / name
-    compare.main([
-        "--policies", "goal", "random", "--scenarios", "paper", "clutter", "--episodes", "4",
-        "--disturbance", "0", "0.3", "--out", str(out), "--no-progress", *extra,
-    ])  # fmt: skip
+    compare.main(
+        [
+            *("--policies", "goal", "random"),
+            *("--scenarios", "paper", "clutter"),
+            *("--episodes", "4"),
+            *("--disturbance", "0", "0.3"),
+            *("--out", str(out)),
+            "--no-progress",
+            *extra,
+        ]
+    )
     return out
 
 
+@pytest.mark.slow
 def test_the_command_end_to_end(tmp_path, capsys):
     out = run_cli(tmp_path, "a", "--workers", "1")
     printed = capsys.readouterr().out
@@ -71,6 +81,7 @@ def test_the_command_end_to_end(tmp_path, capsys):
     assert not list(out.glob(".*"))  # no temporary file left behind
 
 
+@pytest.mark.slow
 def test_same_seed_same_numbers_whatever_the_workers(tmp_path):
     a = (run_cli(tmp_path, "a", "--workers", "1") / "results.csv").read_text()
     b = (run_cli(tmp_path, "b", "--workers", "2") / "results.csv").read_text()
@@ -89,8 +100,6 @@ def test_bad_options_exit_with_a_message(capsys):
 
 
 def test_failure_rates_plot_reads_the_results(tmp_path):
-    from benchmarks.suite import plot_failure_rates
-
     results = [run_cell(Cell("goal", s, "paper", 0.0), episodes=4, seed=0) for s in ("none", "predictive")]
     path = plot_failure_rates(tmp_path / "f.png", results)
     assert path.read_bytes()[:4] == b"\x89PNG" and path.stat().st_size > 10_000

@@ -3,7 +3,7 @@
 import json
 
 from benchmarks import models, paper_figure, robustness, soak
-from benchmarks.robustness import sweep, where_the_shield_breaks
+from benchmarks.disturbance_sweep import sweep, where_the_shield_breaks
 
 
 def is_png(path):

@@ -1,11 +1,13 @@
 """The throughput benchmark's machinery (the figures themselves come from the command)."""
 
 import gymnasium as gym
+import pytest
 
 from benchmarks.throughput import cases, ratios
 from benchmarks.timing import Case, measure, peak_memory
 
 
+@pytest.mark.slow
 def test_measure_interleaves_rounds_and_counts_robots():
     table = cases(scale=0.001, sizes=(16, 64))
     measurements = measure(table, rounds=2, warmup=2)

@@ -1,4 +1,4 @@
-"""The benchmark's metrics, on hand-built episodes with known answers, and the batched evaluator."""
+"""The batched evaluator: episodes measured step by step, seeds, batches and disturbances."""
 
 import math
 import re
@@ -7,22 +7,12 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from agents import GoalStabilizer, RandomPolicy, evaluate
-from agents.evaluation import EpisodeAccumulator, Rate, summarize, wilson_interval
+from agents import GoalStabilizer, RandomPolicy
+from agents.rollout import EpisodeAccumulator, evaluate
 from multigoal_env import UniformDisturbance
 
 
-@pytest.mark.parametrize(
-    ("k", "n", "low", "high"),
-    [(0, 100, 0.0, 0.0370), (50, 100, 0.4038, 0.5962), (100, 100, 0.9630, 1.0), (3, 10, 0.1078, 0.6032)],
-)
-def test_wilson_interval_known_values(k, n, low, high):
-    got = wilson_interval(k, n)
-    assert got == pytest.approx((low, high), abs=1e-4)
-    assert wilson_interval(0, 0) == (0.0, 1.0)
-
-
-def step_info(cost, depth, clearance, success, time, y1, overridden, switches):
+def step_info(*, cost, depth, clearance, success, time, y1, overridden, switches):
     return {
         "cost": np.array(cost, dtype=float),
         "violation_depth": np.array(depth, dtype=float),
@@ -41,16 +31,43 @@ def hand_built():
     tally = EpisodeAccumulator(np.array([7, 8]))
     tally.start({"clearance": [0.2, 0.5], "y1": [2.0, 3.0]}, np.array([[0.0, 0.0], [1.0, 1.0]]))
     no, yes = [False, False], [True, False]
-    tally.add(step_info([1, 0], [0.1, 0], [-0.1, 0.4], no, [0.05, 0.05], [1.0, 2.9], [True, False], [1, 0]),
-              np.array([[3.0, 4.0], [1.0, 2.0]]), no, no)  # fmt: skip
-    tally.add(step_info([0, 0], [0, 0], [0.05, 0.3], [True, False], [0.1, 0.1], [0.03, 2.8], [False, False], [1, 0]),
-              np.array([[3.0, 4.0], [1.0, 3.0]]), yes, no)  # fmt: skip
-    tally.add(step_info([1, 0], [0.3, 0], [-0.3, 0.6], no, [0.15, 0.15], [0.5, 2.7], [True, True], [2, 2]),
-              np.array([[9.0, 9.0], [1.0, 4.0]]), no, [False, True])  # fmt: skip
+    first = step_info(
+        cost=[1, 0],
+        depth=[0.1, 0],
+        clearance=[-0.1, 0.4],
+        success=no,
+        time=[0.05, 0.05],
+        y1=[1.0, 2.9],
+        overridden=[True, False],
+        switches=[1, 0],
+    )
+    second = step_info(
+        cost=[0, 0],
+        depth=[0, 0],
+        clearance=[0.05, 0.3],
+        success=[True, False],
+        time=[0.1, 0.1],
+        y1=[0.03, 2.8],
+        overridden=[False, False],
+        switches=[1, 0],
+    )
+    third = step_info(
+        cost=[1, 0],
+        depth=[0.3, 0],
+        clearance=[-0.3, 0.6],
+        success=no,
+        time=[0.15, 0.15],
+        y1=[0.5, 2.7],
+        overridden=[True, True],
+        switches=[2, 2],
+    )
+    tally.add(first, np.array([[3.0, 4.0], [1.0, 2.0]]), terminated=no, truncated=no)
+    tally.add(second, np.array([[3.0, 4.0], [1.0, 3.0]]), terminated=yes, truncated=no)
+    tally.add(third, np.array([[9.0, 9.0], [1.0, 4.0]]), terminated=no, truncated=[False, True])
     return tally.finish()
 
 
-def test_episode_stats_on_hand_built_episodes():
+def test_accumulator_on_hand_built_episodes():
     stats = hand_built()
     np.testing.assert_array_equal(stats.seeds, [7, 8])
     np.testing.assert_array_equal(stats.success, [True, False])
@@ -64,22 +81,6 @@ def test_episode_stats_on_hand_built_episodes():
     np.testing.assert_array_equal(stats.overridden_steps, [1, 1])
     np.testing.assert_array_equal(stats.switches, [2, 2])
     np.testing.assert_allclose(stats.final_distance, [0.03, 2.7])
-
-
-def test_summary_on_hand_built_episodes():
-    s = summarize(hand_built())
-    assert s.episodes == 2
-    assert (s.success.k, s.success.n, s.failure.k, s.failure.n) == (1, 2, 1, 2)
-    assert s.violating_steps_per_episode == 0.5
-    assert s.max_violation_depth == pytest.approx(0.1)
-    assert s.min_clearance == pytest.approx(-0.1)
-    assert s.mean_cost == 0.5
-    assert s.time_to_goal == pytest.approx(0.1)  # over the successful episode only
-    assert s.path_length == pytest.approx(4.0)
-    assert s.overridden_share == pytest.approx(2 / 5)
-    assert s.switches_per_episode == 2.0
-    assert s.final_distance == pytest.approx((0.03 + 2.7) / 2)
-    assert str(Rate(1, 2)).startswith("0.500 [")
 
 
 def test_episode_k_starts_where_the_single_env_seeded_base_plus_k_does():
@@ -132,10 +133,3 @@ def test_evaluate_validates_its_arguments():
         evaluate(GoalStabilizer(), episodes=0)
     with pytest.raises(ValueError, match=re.escape("Expected `batch_size` to be positive, actually: 0")):
         evaluate(GoalStabilizer(), episodes=3, batch_size=0)
-
-
-@pytest.mark.parametrize("n", [1, 7, 100, 500, 10_000])
-def test_wilson_interval_contains_the_rate_at_the_ends(n):
-    for k in (0, n):
-        low, high = wilson_interval(k, n)
-        assert low <= k / n <= high
