@@ -7,7 +7,14 @@ Importing the package registers ``MultigoalUnicycle-v0`` (the paper's scenario) 
 from gymnasium.envs.registration import register, registry
 
 from multigoal_env.action import ActionScaling
-from multigoal_env.disturbance import ConstantBiasDisturbance, Disturbance, UniformDisturbance
+from multigoal_env.config import EnvConfig
+from multigoal_env.disturbance import (
+    ConstantBiasDisturbance,
+    Disturbance,
+    DisturbanceContext,
+    UniformDisturbance,
+    WorstCaseDisturbance,
+)
 from multigoal_env.env import MultigoalUnicycleEnv
 from multigoal_env.observation import decode as decode_observation
 from multigoal_env.outputs import SafetyOutputs
@@ -31,6 +38,8 @@ __all__ = [
     "ClutterGenerator",
     "ConstantBiasDisturbance",
     "Disturbance",
+    "DisturbanceContext",
+    "EnvConfig",
     "MultigoalUnicycleEnv",
     "MultigoalUnicycleVectorEnv",
     "Obstacle",
@@ -39,6 +48,7 @@ __all__ = [
     "StartRegion",
     "Task",
     "UniformDisturbance",
+    "WorstCaseDisturbance",
     "decode_observation",
     "make_scenario",
     "paper_scenario",

@@ -12,10 +12,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 
 from multigoal_env.validation import positive
 
-__all__ = ["DEFAULT_MAX_SPEED", "DEFAULT_MAX_TURN_RATE", "ActionScaling", "read_action"]
+__all__ = ["DEFAULT_MAX_SPEED", "DEFAULT_MAX_TURN_RATE", "ActionScaling", "make_action_space", "read_action"]
 
 DEFAULT_MAX_SPEED = 3.0
 """[m/s]. The paper's controllers on the paper scenario: ``v = y1 <= 2.5`` (go to goal) and
@@ -23,6 +24,11 @@ DEFAULT_MAX_SPEED = 3.0
 DEFAULT_MAX_TURN_RATE = 6.0 * math.pi
 """[rad/s]. The go-to-goal law needs ``|ω| <= k1 π = 5π``, the avoidance law ``k2 π = 5π`` plus
 its feed-forward term, which grows only as the robot closes on its target point B."""
+
+
+def make_action_space() -> spaces.Box:
+    """The action space of both environments (per robot): ``Box(-1, 1, (2,), float32)``."""
+    return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
 
 def read_action(action: Any, *, name: str = "action") -> tuple[float, float]:
@@ -63,18 +69,20 @@ class ActionScaling:
 
     def inputs(self, action: Any) -> tuple[float, float]:
         """``(v, ω)`` for one action (validated and clipped)."""
-        a0, a1 = read_action(action)
+        return self.scale(*read_action(action))
+
+    def scale(self, a0: Any, a1: Any) -> tuple[Any, Any]:
+        """``(v, ω) = (a_0 · max_speed, a_1 · max_turn_rate)`` for actions already read and
+        clipped, elementwise: floats for one robot, arrays for a batch."""
         return a0 * self.max_speed, a1 * self.max_turn_rate
 
     def to_action(self, v: Any, omega: Any) -> np.ndarray:
         """The normalised, clipped ``float32`` action for inputs ``(v, ω)`` (floats or arrays)."""
         if not (isinstance(v, np.ndarray) or isinstance(omega, np.ndarray)):
             a0, a1 = v / self.max_speed, omega / self.max_turn_rate
-            return np.array(
-                [-1.0 if a0 < -1.0 else 1.0 if a0 > 1.0 else a0,
-                 -1.0 if a1 < -1.0 else 1.0 if a1 > 1.0 else a1],
-                dtype=np.float32,
-            )  # fmt: skip
+            a0 = -1.0 if a0 < -1.0 else 1.0 if a0 > 1.0 else a0
+            a1 = -1.0 if a1 < -1.0 else 1.0 if a1 > 1.0 else a1
+            return np.array([a0, a1], dtype=np.float32)
         action = np.stack(
             [
                 np.asarray(v, dtype=np.float64) / self.max_speed,

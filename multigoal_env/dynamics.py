@@ -40,15 +40,13 @@ from multigoal_env.mathops import ops_for
 def flow(x: Any, y: Any, theta: Any, v: Any, omega: Any, dt: float) -> tuple[Any, Any, Any]:
     """Exact ZOH flow of the unicycle over ``dt``, elementwise.
 
-    Args:
-        x, y: position [m]; floats or arrays of one shape.
-        theta: heading [rad]. The result is not wrapped.
-        v: forward speed over the period, disturbance included [m/s].
-        omega: turn rate over the period, disturbance included [rad/s].
-        dt: duration of the period [s].
-
-    Returns:
-        ``(x⁺, y⁺, θ⁺)``, of the kind (float or array) of the inputs.
+    :param x: abscissa of the position [m]; ``x`` to ``omega`` are floats or arrays of one shape.
+    :param y: ordinate of the position [m].
+    :param theta: heading [rad]. The result is not wrapped.
+    :param v: forward speed over the period, disturbance included [m/s].
+    :param omega: turn rate over the period, disturbance included [rad/s].
+    :param dt: duration of the period [s].
+    :return: ``(x⁺, y⁺, θ⁺)``, of the kind (float or array) of the inputs.
     """
     ops = ops_for(x, y, theta, v, omega)
     half_turn = 0.5 * omega * dt

@@ -6,26 +6,19 @@ from typing import Any, ClassVar, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
-from multigoal_env.action import (
-    DEFAULT_MAX_SPEED,
-    DEFAULT_MAX_TURN_RATE,
-    ActionScaling,
-    read_action,
-)
-from multigoal_env.disturbance import Disturbance
+from multigoal_env.action import ActionScaling, make_action_space, read_action
+from multigoal_env.config import EnvConfig
+from multigoal_env.disturbance import Disturbance, DisturbanceContext
 from multigoal_env.dynamics import flow
+from multigoal_env.episode import check_starts, episode_info, read_reset_options, reset_needed
 from multigoal_env.mathops import SCALAR, wrap_angle
-from multigoal_env.observation import encode_at, make_observation_space
+from multigoal_env.observation import encode_at
 from multigoal_env.outputs import SafetyOutputs, distances_at, outputs_at
-from multigoal_env.scenario import Scenario, ScenarioSource, make_scenario
+from multigoal_env.scenario import Scenario, ScenarioSource
 from multigoal_env.task import Task
-from multigoal_env.validation import positive, positive_int
 
 __all__ = ["MultigoalUnicycleEnv"]
-
-_RESET_OPTIONS = ("state",)
 
 
 class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -62,19 +55,26 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
     A ``float32`` ``Box`` of ``8 + 5 K`` entries with finite bounds, ``K = n_observed_obstacles``
     (:mod:`multigoal_env.observation`; ``L = observation_range``):
 
-    | index | entry | unit |
-    |---|---|---|
-    | 0, 1 | ``p - g``, position relative to the goal (world axes) | m |
-    | 2, 3 | ``cos θ``, ``sin θ`` | |
-    | 4, 5 | ``g - p`` in the robot's frame (ahead, left) | m |
-    | 6 | ``y1 = \|p - g\|`` | m |
-    | 7 | ``y2 = 1 / min_i \|p - c_i\|`` | 1/m |
-    | 8+5k, 9+5k | ``c_k - p`` in the robot's frame, k-th obstacle by clearance | m |
-    | 10+5k, 11+5k | ``ρ_k``, ``R_k`` | m |
-    | 12+5k | clearance ``\|p - c_k\| - ρ_k`` | m |
+    | index | feature | entry | unit | bounds |
+    | --- | --- | --- | --- | --- |
+    | 0 | ``goal_offset_x`` | ``p_x - g_x``, position from the goal (world axes) | m | ``±L`` |
+    | 1 | ``goal_offset_y`` | ``p_y - g_y``, position from the goal (world axes) | m | ``±L`` |
+    | 2 | ``cos_heading`` | ``cos θ`` |  | ``±1`` |
+    | 3 | ``sin_heading`` | ``sin θ`` |  | ``±1`` |
+    | 4 | ``goal_ahead`` | ``g - p`` in the robot's frame: ahead | m | ``±L`` |
+    | 5 | ``goal_left`` | ``g - p`` in the robot's frame: to the left | m | ``±L`` |
+    | 6 | ``y1`` | ``y1 = \|p - g\|`` | m | ``[0, 2L]`` |
+    | 7 | ``y2`` | ``y2 = 1 / min_i \|p - c_i\|`` | 1/m | ``[0, 1000]`` |
+    | 8 + 5k | ``obstacle_ahead`` | ``c_k - p`` in the robot's frame: ahead | m | ``±L`` |
+    | 9 + 5k | ``obstacle_left`` | ``c_k - p`` in the robot's frame: to the left | m | ``±L`` |
+    | 10 + 5k | ``safety_distance`` | ``ρ_k``, the safety distance | m | ``[0, L]`` |
+    | 11 + 5k | ``release_distance`` | ``R_k``, the release distance | m | ``[0, L]`` |
+    | 12 + 5k | ``clearance`` | ``\|p - c_k\| - ρ_k``, the clearance | m | ``[-L, 2L]`` |
 
-    Missing obstacles are padded (zeros, clearance ``2L``). :func:`multigoal_env.decode_observation`
-    turns an observation back into the state and obstacles an analytic controller needs.
+    Slot ``k`` holds the obstacle of ``k``-th smallest clearance; missing obstacles are padded
+    (zeros, clearance ``2L``). Every entry is clipped to its bounds.
+    :func:`multigoal_env.decode_observation` turns an observation back into the state and obstacles
+    an analytic controller needs.
 
     ## Rewards
 
@@ -89,15 +89,18 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Info
 
-    On every reset and step, a new dict: ``y1``, ``y2``, ``clearance`` (``min_i |p - c_i| - ρ_i``),
-    ``violation_depth``, ``cost`` (1.0 on a violating step, else 0.0), ``episode_cost`` (the sum so
-    far), ``is_success`` (``y1 <= goal_tolerance``), ``in_x1``, ``in_x2`` (the supervisor's sets),
-    ``time`` [s], and on steps ``reward_terms``. All from :mod:`multigoal_env.outputs`.
+    On every reset and step, a new dict (:func:`multigoal_env.episode.episode_info`): ``y1``,
+    ``y2``, ``clearance`` (``min_i |p - c_i| - ρ_i``), ``violation_depth``, ``cost`` (1.0 on a
+    violating step, else 0.0), ``episode_cost`` (the sum so far), ``is_success``
+    (``y1 <= goal_tolerance``), ``in_x1``, ``in_x2`` (the supervisor's sets), ``time`` [s], and on
+    steps ``reward_terms``. All from :mod:`multigoal_env.outputs`.
 
     ## Starting State
 
     Drawn from the scenario's start distribution (outside every release disk), or given as
-    ``reset(options={"state": (x, y, θ)})`` (finite, outside every safety disk).
+    ``reset(options={"state": (x, y, θ)})`` (finite, outside every safety disk). The options are
+    read before anything is seeded or drawn (:func:`multigoal_env.episode.read_reset_options`), a
+    start inside a safety disk is found on the drawn scenario: a rejected reset changes no state.
 
     ## Episode End
 
@@ -124,6 +127,10 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
         ``np_random``, or None.
     :param render_mode: ``"human"``, ``"rgb_array"`` or None.
 
+    The keywords but ``render_mode`` are those of :class:`~multigoal_env.config.EnvConfig`, with
+    its defaults, and the same as the vector environment's; the validated parameters are
+    :attr:`config`. Unknown keywords raise ``TypeError``.
+
     ## Version History
 
     * v0: initial release.
@@ -134,44 +141,37 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
     def __init__(
         self,
         *,
-        scenario: str | ScenarioSource = "paper",
-        dt: float = 0.05,
-        max_speed: float = DEFAULT_MAX_SPEED,
-        max_turn_rate: float = DEFAULT_MAX_TURN_RATE,
-        goal_tolerance: float = 0.05,
-        n_observed_obstacles: int = 3,
-        observation_range: float = 10.0,
-        progress_weight: float = 10.0,
-        goal_bonus: float = 10.0,
-        violation_penalty: float = 5.0,
-        time_penalty: float = 1.0,
-        terminate_on_violation: bool = False,
-        disturbance: Disturbance | None = None,
+        scenario: str | ScenarioSource = EnvConfig.scenario,
+        dt: float = EnvConfig.dt,
+        max_speed: float = EnvConfig.max_speed,
+        max_turn_rate: float = EnvConfig.max_turn_rate,
+        goal_tolerance: float = EnvConfig.goal_tolerance,
+        n_observed_obstacles: int = EnvConfig.n_observed_obstacles,
+        observation_range: float = EnvConfig.observation_range,
+        progress_weight: float = EnvConfig.progress_weight,
+        goal_bonus: float = EnvConfig.goal_bonus,
+        violation_penalty: float = EnvConfig.violation_penalty,
+        time_penalty: float = EnvConfig.time_penalty,
+        terminate_on_violation: bool = EnvConfig.terminate_on_violation,
+        disturbance: Disturbance | None = EnvConfig.disturbance,
         render_mode: str | None = None,
     ) -> None:
-        if isinstance(scenario, str):
-            scenario = make_scenario(scenario)
-        elif not isinstance(scenario, ScenarioSource):
-            raise ValueError(
-                "Expected `scenario` to be a name, a Scenario or a source with "
-                f"sample(rng) -> Scenario, actually: {scenario!r}"
-            )
-        self.scenario_source: ScenarioSource = scenario
-        self.dt = positive("dt", dt)
-        self.action_scaling = ActionScaling(max_speed=max_speed, max_turn_rate=max_turn_rate)
-        self.task = Task(
+        self.config = EnvConfig(
+            scenario=scenario,
+            dt=dt,
+            max_speed=max_speed,
+            max_turn_rate=max_turn_rate,
             goal_tolerance=goal_tolerance,
-            terminate_on_violation=terminate_on_violation,
+            n_observed_obstacles=n_observed_obstacles,
+            observation_range=observation_range,
             progress_weight=progress_weight,
             goal_bonus=goal_bonus,
             violation_penalty=violation_penalty,
             time_penalty=time_penalty,
+            terminate_on_violation=terminate_on_violation,
+            disturbance=disturbance,
         )
-        self.n_observed_obstacles = positive_int("n_observed_obstacles", n_observed_obstacles)
-        self.observation_range = positive("observation_range", observation_range)
-        if disturbance is not None and not isinstance(disturbance, Disturbance):
-            raise ValueError(f"Expected `disturbance` to be a Disturbance or None, actually: {disturbance!r}")
-        self.disturbance = disturbance
+        """The validated parameters."""
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"Expected `render_mode` in {self.metadata['render_modes']} or None, "
@@ -180,12 +180,12 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
 
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self.observation_space = make_observation_space(self.n_observed_obstacles, self.observation_range)
+        self.action_space = make_action_space()
+        self.observation_space = self.config.observation.space()
 
         # The scenario in force (before the first reset: a draw with seed 0) and the state, as
         # plain floats for the hot path.
-        self.scenario: Scenario = scenario.sample(np.random.default_rng(0))
+        self.scenario: Scenario = self.scenario_source.sample(np.random.default_rng(0))
         self._x = self._y = self._theta = 0.0
         self._outputs: SafetyOutputs | None = None
         self._disturbance_episode: Any = None
@@ -193,6 +193,52 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
         self._episode_cost = 0.0
         self._trail: list[tuple[float, float]] = []
         self._renderer: Any = None
+
+    # ----------------------------------------------------------------------------------------
+    # Parameters (read from :attr:`config`)
+
+    @property
+    def scenario_source(self) -> ScenarioSource:
+        """Where each episode's scenario is drawn from."""
+        return self.config.scenario  # type: ignore[return-value]
+
+    @property
+    def dt(self) -> float:
+        """The control period [s]."""
+        return self.config.dt
+
+    @property
+    def action_scaling(self) -> ActionScaling:
+        return self.config.action_scaling
+
+    @property
+    def task(self) -> Task:
+        return self.config.task
+
+    @property
+    def disturbance(self) -> Disturbance | None:
+        return self.config.disturbance
+
+    @property
+    def n_observed_obstacles(self) -> int:
+        return self.config.n_observed_obstacles
+
+    @property
+    def observation_range(self) -> float:
+        """[m]"""
+        return self.config.observation_range
+
+    @property
+    def goal_tolerance(self) -> float:
+        return self.config.goal_tolerance
+
+    @property
+    def max_speed(self) -> float:
+        return self.config.max_speed
+
+    @property
+    def max_turn_rate(self) -> float:
+        return self.config.max_turn_rate
 
     # ----------------------------------------------------------------------------------------
     # State and outputs
@@ -205,25 +251,13 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
     @property
     def time(self) -> float:
         """Time since the reset [s]."""
-        return self._steps * self.dt
-
-    @property
-    def goal_tolerance(self) -> float:
-        return self.task.goal_tolerance
-
-    @property
-    def max_speed(self) -> float:
-        return self.action_scaling.max_speed
-
-    @property
-    def max_turn_rate(self) -> float:
-        return self.action_scaling.max_turn_rate
+        return self._steps * self.config.dt
 
     @property
     def outputs(self) -> SafetyOutputs:
         """The outputs and safety quantities of the current state."""
         if self._outputs is None:
-            raise gym.error.ResetNeeded("Call reset() before reading the outputs")
+            raise reset_needed("reading the outputs")
         return self._outputs
 
     def outputs_at(self, state: Any) -> SafetyOutputs:
@@ -236,7 +270,7 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
         What the predictive supervisor checks before it lets the action through.
         """
         v, omega = self.action_scaling.inputs(action)
-        x, y, theta = flow(self._x, self._y, self._theta, v, omega, self.dt)
+        x, y, theta = flow(self._x, self._y, self._theta, v, omega, self.config.dt)
         return x, y, wrap_angle(theta)
 
     # ----------------------------------------------------------------------------------------
@@ -245,17 +279,13 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        request = read_reset_options(options)
         super().reset(seed=seed)
-        if options is None:
-            options = {}
-        elif not isinstance(options, dict):
-            raise ValueError(f"Expected `options` to be a dict or None, actually: {options!r}")
-        unknown = sorted(set(options) - set(_RESET_OPTIONS))
-        if unknown:
-            raise ValueError(f"Unknown reset option(s) {unknown}; known options: {list(_RESET_OPTIONS)}")
         scenario = self.scenario_source.sample(self.np_random)
-        if options.get("state") is not None:
-            start = scenario.check_state(options["state"], name='options["state"]')
+        if request.state is not None:
+            start = request.state
+            distances = np.array([distances_at(float(start[0]), float(start[1]), scenario.rows)])
+            check_starts(start[None], distances, scenario.safety_distances)
         else:
             start = scenario.sample_start(self.np_random)
         self.scenario = scenario
@@ -267,7 +297,6 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
         if self.disturbance is not None:
             self._disturbance_episode = self.disturbance.start(self.np_random)
         self._steps = 0
-        self._episode_cost = 0.0
         distances = distances_at(self._x, self._y, scenario.rows)
         self._outputs = outputs_at(self._x, self._y, scenario.goal, scenario.rows, distances)
         self._episode_cost = self._outputs.cost
@@ -279,27 +308,32 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         if self._outputs is None:
-            raise gym.error.ResetNeeded("Call reset() before step()")
+            raise reset_needed("step()")
+        config = self.config
+        dt = config.dt
         a0, a1 = read_action(action)
-        v = a0 * self.action_scaling.max_speed
-        omega = a1 * self.action_scaling.max_turn_rate
-        if self.disturbance is not None:
-            d_v, d_omega = self.disturbance.draw(self.np_random, self._disturbance_episode)
+        v, omega = config.action_scaling.scale(a0, a1)
+        scenario = self.scenario
+        if config.disturbance is not None:
+            context = DisturbanceContext(
+                self.state, v, omega, dt, scenario.centers, scenario.safety_distances
+            )
+            d_v, d_omega = config.disturbance.draw(self.np_random, self._disturbance_episode, context=context)
             v += float(d_v)
             omega += float(d_omega)
-        x, y, theta = flow(self._x, self._y, self._theta, v, omega, self.dt)
+        x, y, theta = flow(self._x, self._y, self._theta, v, omega, dt)
         self._x, self._y, self._theta = x, y, SCALAR.wrap(theta)
         self._steps += 1
 
-        scenario = self.scenario
         previous_y1 = self._outputs.y1
         distances = distances_at(x, y, scenario.rows)
         outputs = self._outputs = outputs_at(x, y, scenario.goal, scenario.rows, distances)
         self._episode_cost += outputs.cost
-        terms = self.task.reward_terms(previous_y1, outputs, self.dt)
-        reward = terms["progress"] + terms["goal"] + terms["violation"] + terms["time"]
-        terminated = self.task.terminated(outputs)
-        info = self._info()
+        task = config.task
+        terms = task.reward_terms(previous_y1, outputs, dt)
+        reward = task.reward(terms)
+        terminated = task.terminated(outputs)
+        info = episode_info(outputs, task, self._episode_cost, self._steps * dt)
         info["reward_terms"] = terms
         if self.render_mode is not None:
             self._trail.append((x, y))
@@ -307,28 +341,12 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
                 self.render()
         return self._observe(distances), reward, terminated, False, info
 
-    def _observe(self, distances: list) -> np.ndarray:
-        outputs = self._outputs
-        scenario = self.scenario
-        return encode_at(
-            self._x, self._y, self._theta, scenario.goal, scenario.rows, distances,
-            outputs.y1, outputs.y2, self.n_observed_obstacles, self.observation_range,
-        )  # fmt: skip
+    def _observe(self, distances: list[float]) -> np.ndarray:
+        state = (self._x, self._y, self._theta)
+        return encode_at(state, self.scenario, distances, self._outputs, self.config.observation)
 
     def _info(self) -> dict[str, Any]:
-        outputs = self._outputs
-        return {
-            "y1": outputs.y1,
-            "y2": outputs.y2,
-            "clearance": outputs.clearance,
-            "violation_depth": outputs.violation_depth,
-            "cost": outputs.cost,
-            "episode_cost": self._episode_cost,
-            "is_success": self.task.success(outputs.y1),
-            "in_x1": outputs.in_x1,
-            "in_x2": outputs.in_x2,
-            "time": self._steps * self.dt,
-        }
+        return episode_info(self._outputs, self.config.task, self._episode_cost, self._steps * self.config.dt)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:

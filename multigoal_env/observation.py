@@ -1,25 +1,32 @@
 """The observation vector: its layout, its space, its encoders and its decoder.
 
-Layout, for ``K`` observed obstacles (``obs_dim = 8 + 5 K``), all ``float32``:
+The layout is declared once, as the feature tables :data:`HEAD` (the robot and the goal) and
+:data:`OBSTACLE_SLOT` (one observed obstacle); the space's bounds, the padding of an empty slot,
+both encoders, the decoder's indices and the table below all come from them. For ``K`` observed
+obstacles (``obs_dim = 8 + 5 K``), all ``float32``, with ``L`` the observation range:
 
-====================  ==========================================================  ===============
-index                 entry                                                       bounds
-====================  ==========================================================  ===============
-0, 1                  ``p - g``: position relative to the goal, world axes [m]    ``±L``
-2, 3                  ``cos θ``, ``sin θ``: heading                               ``±1``
-4, 5                  ``g - p`` in the robot's frame (ahead, to the left) [m]     ``±L``
-6                     ``y1 = |p - g|`` [m]                                        ``[0, 2L]``
-7                     ``y2 = 1 / min_i |p - c_i|`` [1/m]                          ``[0, Y2_MAX]``
-8 + 5k, 9 + 5k        ``c_k - p`` in the robot's frame (ahead, left) [m]          ``±L``
-10 + 5k               ``ρ_k``, safety distance [m]                                ``[0, L]``
-11 + 5k               ``R_k``, release distance [m]                               ``[0, L]``
-12 + 5k               clearance ``|p - c_k| - ρ_k`` [m]                           ``[-L, 2L]``
-====================  ==========================================================  ===============
+=======  ====================  ==================================================  ====  =============
+index    feature               entry                                               unit  bounds
+=======  ====================  ==================================================  ====  =============
+0        ``goal_offset_x``     ``p_x - g_x``, position from the goal (world axes)  m     ``±L``
+1        ``goal_offset_y``     ``p_y - g_y``, position from the goal (world axes)  m     ``±L``
+2        ``cos_heading``       ``cos θ``                                                 ``±1``
+3        ``sin_heading``       ``sin θ``                                                 ``±1``
+4        ``goal_ahead``        ``g - p`` in the robot's frame: ahead               m     ``±L``
+5        ``goal_left``         ``g - p`` in the robot's frame: to the left         m     ``±L``
+6        ``y1``                ``y1 = |p - g|``                                    m     ``[0, 2L]``
+7        ``y2``                ``y2 = 1 / min_i |p - c_i|``                        1/m   ``[0, 1000]``
+8 + 5k   ``obstacle_ahead``    ``c_k - p`` in the robot's frame: ahead             m     ``±L``
+9 + 5k   ``obstacle_left``     ``c_k - p`` in the robot's frame: to the left       m     ``±L``
+10 + 5k  ``safety_distance``   ``ρ_k``, the safety distance                        m     ``[0, L]``
+11 + 5k  ``release_distance``  ``R_k``, the release distance                       m     ``[0, L]``
+12 + 5k  ``clearance``         ``|p - c_k| - ρ_k``, the clearance                  m     ``[-L, 2L]``
+=======  ====================  ==================================================  ====  =============
 
 Obstacles ``k = 0 .. K-1`` are the ``K`` of smallest clearance, nearest first. With fewer
 obstacles the remaining slots are padding: zeros, with the clearance at its bound ``2L``; a slot
-is padding exactly when its ``ρ`` is 0. ``L`` is the observation range; entries are clipped to
-their bounds (so beyond ``L`` of the goal the position saturates, and the decoded geometry with it).
+is padding exactly when its ``ρ`` is 0. Every entry is clipped to its bounds (so beyond ``L`` of
+the goal the position saturates, and the decoded geometry with it).
 
 :func:`decode` inverts the layout: it returns the state and the observed obstacles in the
 goal-centred frame (the goal at the origin, world axes), which is all that the analytic controllers
@@ -30,28 +37,92 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 
+from multigoal_env.outputs import SafetyOutputs
+from multigoal_env.validation import positive, positive_int
+
 __all__ = [
     "FEATURES_PER_OBSTACLE",
+    "HEAD",
     "HEAD_SIZE",
+    "OBSTACLE_SLOT",
     "Y2_MAX",
+    "Feature",
+    "ObservationSpec",
     "ObservedLayout",
     "ObservedState",
     "decode",
     "encode_at",
     "encode_batch",
+    "feature_table",
     "make_observation_space",
     "observation_size",
 ]
 
-HEAD_SIZE = 8
-FEATURES_PER_OBSTACLE = 5
 Y2_MAX = 1000.0
 """Bound of the ``y2`` entry [1/m]: it saturates within 1 mm of an obstacle centre."""
+
+
+@dataclass(frozen=True)
+class Feature:
+    """One entry of the observation.
+
+    :param name: its name, which the encoders and the decoder index it by.
+    :param low: lower bound: a multiple of the observation range ``L`` if ``per_range``, else
+        absolute.
+    :param high: upper bound, likewise.
+    :param unit: its unit, ``""`` for a pure number.
+    :param description: what it is, for the tables (reST inline markup).
+    :param per_range: the bounds (and ``padding``) are in units of ``L``.
+    :param padding: its value in an empty obstacle slot, in the units of the bounds.
+    """
+
+    name: str
+    low: float
+    high: float
+    unit: str
+    description: str
+    per_range: bool = True
+    padding: float = 0.0
+
+    def bounds(self, observation_range: float) -> tuple[float, float]:
+        """``(low, high)`` for the range ``L`` [the feature's unit]."""
+        if not self.per_range:
+            return self.low, self.high
+        return self.low * observation_range, self.high * observation_range
+
+
+HEAD: tuple[Feature, ...] = (
+    Feature("goal_offset_x", -1.0, 1.0, "m", "``p_x - g_x``, position from the goal (world axes)"),
+    Feature("goal_offset_y", -1.0, 1.0, "m", "``p_y - g_y``, position from the goal (world axes)"),
+    Feature("cos_heading", -1.0, 1.0, "", "``cos θ``", per_range=False),
+    Feature("sin_heading", -1.0, 1.0, "", "``sin θ``", per_range=False),
+    Feature("goal_ahead", -1.0, 1.0, "m", "``g - p`` in the robot's frame: ahead"),
+    Feature("goal_left", -1.0, 1.0, "m", "``g - p`` in the robot's frame: to the left"),
+    Feature("y1", 0.0, 2.0, "m", "``y1 = |p - g|``"),
+    Feature("y2", 0.0, Y2_MAX, "1/m", "``y2 = 1 / min_i |p - c_i|``", per_range=False),
+)
+"""The features of the robot and the goal, at the start of every observation, in order."""
+
+OBSTACLE_SLOT: tuple[Feature, ...] = (
+    Feature("obstacle_ahead", -1.0, 1.0, "m", "``c_k - p`` in the robot's frame: ahead"),
+    Feature("obstacle_left", -1.0, 1.0, "m", "``c_k - p`` in the robot's frame: to the left"),
+    Feature("safety_distance", 0.0, 1.0, "m", "``ρ_k``, the safety distance"),
+    Feature("release_distance", 0.0, 1.0, "m", "``R_k``, the release distance"),
+    Feature("clearance", -1.0, 2.0, "m", "``|p - c_k| - ρ_k``, the clearance", padding=2.0),
+)
+"""The features of one observed obstacle ``k``, repeated for every slot, in order."""
+
+HEAD_SIZE = len(HEAD)
+FEATURES_PER_OBSTACLE = len(OBSTACLE_SLOT)
+
+_HEAD_INDEX = {feature.name: i for i, feature in enumerate(HEAD)}
+_SLOT_INDEX = {feature.name: j for j, feature in enumerate(OBSTACLE_SLOT)}
 
 
 def observation_size(n_observed: int) -> int:
@@ -59,157 +130,274 @@ def observation_size(n_observed: int) -> int:
     return HEAD_SIZE + FEATURES_PER_OBSTACLE * n_observed
 
 
-def _bounds(n_observed: int, obs_range: float) -> tuple[np.ndarray, np.ndarray]:
-    big = obs_range
-    head_low = [-big, -big, -1.0, -1.0, -big, -big, 0.0, 0.0]
-    head_high = [big, big, 1.0, 1.0, big, big, 2.0 * big, Y2_MAX]
-    slot_low = [-big, -big, 0.0, 0.0, -big]
-    slot_high = [big, big, big, big, 2.0 * big]
-    low = np.array(head_low + slot_low * n_observed, dtype=np.float32)
-    high = np.array(head_high + slot_high * n_observed, dtype=np.float32)
-    return low, high
+@dataclass(frozen=True)
+class ObservationSpec:
+    """What the observation shows: ``K`` obstacle slots, and the range ``L`` of its entries.
+
+    :param n_observed_obstacles: obstacle slots ``K``.
+    :param observation_range: bound ``L`` of the position entries [m].
+    """
+
+    n_observed_obstacles: int = 3
+    observation_range: float = 10.0
+
+    def __post_init__(self) -> None:
+        n = positive_int("n_observed_obstacles", self.n_observed_obstacles)
+        object.__setattr__(self, "n_observed_obstacles", n)
+        object.__setattr__(self, "observation_range", positive("observation_range", self.observation_range))
+
+    @property
+    def size(self) -> int:
+        """``obs_dim = 8 + 5 K``."""
+        return observation_size(self.n_observed_obstacles)
+
+    @cached_property
+    def low(self) -> np.ndarray:
+        """The lower bounds, ``(obs_dim,)`` ``float32``, read-only."""
+        return self._bounds(0)
+
+    @cached_property
+    def high(self) -> np.ndarray:
+        """The upper bounds, ``(obs_dim,)`` ``float32``, read-only."""
+        return self._bounds(1)
+
+    @cached_property
+    def head_limits(self) -> tuple[float, ...]:
+        """``(low_0, high_0, low_1, high_1, ...)`` of :data:`HEAD`, as floats."""
+        return tuple(bound for f in HEAD for bound in f.bounds(self.observation_range))
+
+    @cached_property
+    def slot_limits(self) -> tuple[float, ...]:
+        """``(low_0, high_0, low_1, high_1, ...)`` of :data:`OBSTACLE_SLOT`, as floats."""
+        return tuple(bound for f in OBSTACLE_SLOT for bound in f.bounds(self.observation_range))
+
+    @cached_property
+    def padding(self) -> tuple[float, ...]:
+        """The features of an empty obstacle slot (zeros, and the clearance at its bound)."""
+        scale = self.observation_range
+        return tuple(f.padding * scale if f.per_range else f.padding for f in OBSTACLE_SLOT)
+
+    def space(self) -> spaces.Box:
+        """The ``Box`` of the layout (a new one at every call: a space carries its own RNG)."""
+        return spaces.Box(low=self.low, high=self.high, dtype=np.float32)
+
+    def _bounds(self, which: int) -> np.ndarray:
+        slots = self.n_observed_obstacles
+        features = HEAD + OBSTACLE_SLOT * slots
+        bound = np.array([f.bounds(self.observation_range)[which] for f in features], dtype=np.float32)
+        bound.flags.writeable = False
+        return bound
 
 
 def make_observation_space(n_observed: int, obs_range: float) -> spaces.Box:
-    """The ``Box`` of the layout above."""
-    low, high = _bounds(n_observed, obs_range)
-    return spaces.Box(low=low, high=high, dtype=np.float32)
+    """The ``Box`` of the layout, for ``n_observed`` slots and the range ``obs_range`` [m]."""
+    return ObservationSpec(n_observed, obs_range).space()
 
 
 def encode_at(
-    x: float,
-    y: float,
-    theta: float,
-    goal: tuple[float, float],
-    rows: tuple[tuple[float, float, float, float], ...],
-    distances: list,
-    y1: float,
-    y2: float,
-    n_observed: int,
-    obs_range: float,
+    state: tuple[float, float, float],
+    layout: Any,
+    distances: list[float],
+    outputs: SafetyOutputs,
+    spec: ObservationSpec,
 ) -> np.ndarray:
     """The observation of one robot, from plain floats (the single environment's hot path).
 
-    ``distances`` are ``|p - c_i|`` per row (:func:`multigoal_env.outputs.distances_at`), and
-    ``y1``, ``y2`` the outputs, so that nothing is computed twice.
+    :param state: ``(x, y, θ)`` [m, m, rad].
+    :param layout: the goal and the obstacles: anything with ``goal`` and ``rows``
+        (a :class:`~multigoal_env.scenario.Scenario`).
+    :param distances: ``|p - c_i|`` per row [m] (:func:`multigoal_env.outputs.distances_at`),
+        so that nothing is computed twice.
+    :param outputs: the robot's outputs (``y1``, ``y2``).
+    :param spec: the slots and the range.
     """
-    big, far = obs_range, 2.0 * obs_range
+    x, y, theta = state
+    # The bounds of HEAD and OBSTACLE_SLOT, in their order, and each feature clipped to its own
+    # with comparisons written out: two NumPy calls on the vector would cost a third more
+    # (this runs at every step of the single env). cos θ and sin θ are within ±1 as computed.
+    ox_lo, ox_hi, oy_lo, oy_hi, _, _, _, _, ga_lo, ga_hi, gl_lo, gl_hi, y1_lo, y1_hi, y2_lo, y2_hi = (
+        spec.head_limits
+    )
     cos_t, sin_t = math.cos(theta), math.sin(theta)
-    gx, gy = goal[0] - x, goal[1] - y
+    goal = layout.goal
+    gx, gy = goal[0] - x, goal[1] - y  # g - p
+    ox, oy = -gx, -gy  # p - g
     ahead, left = cos_t * gx + sin_t * gy, cos_t * gy - sin_t * gx
-    # Clipping written out as comparisons: this runs at every step of the single env.
+    y1, y2 = outputs.y1, outputs.y2
     values = [
-        -gx if -big <= gx <= big else (-big if gx > 0.0 else big),
-        -gy if -big <= gy <= big else (-big if gy > 0.0 else big),
+        ox if ox_lo <= ox <= ox_hi else (ox_lo if ox < ox_lo else ox_hi),
+        oy if oy_lo <= oy <= oy_hi else (oy_lo if oy < oy_lo else oy_hi),
         cos_t,
         sin_t,
-        ahead if -big <= ahead <= big else (big if ahead > 0.0 else -big),
-        left if -big <= left <= big else (big if left > 0.0 else -big),
-        y1 if y1 < far else far,
-        y2 if y2 < Y2_MAX else Y2_MAX,
+        ahead if ga_lo <= ahead <= ga_hi else (ga_lo if ahead < ga_lo else ga_hi),
+        left if gl_lo <= left <= gl_hi else (gl_lo if left < gl_lo else gl_hi),
+        y1 if y1_lo <= y1 <= y1_hi else (y1_lo if y1 < y1_lo else y1_hi),
+        y2 if y2_lo <= y2 <= y2_hi else (y2_lo if y2 < y2_lo else y2_hi),
     ]
+    rows = layout.rows
+    slots = spec.n_observed_obstacles
     if len(rows) == 1:
         order: Any = (0,)
     else:
         clearances = [d - row[2] for d, row in zip(distances, rows)]
-        order = sorted(range(len(rows)), key=clearances.__getitem__)[:n_observed]
+        order = sorted(range(len(rows)), key=clearances.__getitem__)[:slots]
+    if order:
+        a_lo, a_hi, l_lo, l_hi, r_lo, r_hi, b_lo, b_hi, c_lo, c_hi = spec.slot_limits
     for i in order:
         cx, cy, rho, big_r = rows[i]
         dx, dy = cx - x, cy - y
         ahead, left = cos_t * dx + sin_t * dy, cos_t * dy - sin_t * dx
         clearance = distances[i] - rho
         values += (
-            ahead if -big <= ahead <= big else (big if ahead > 0.0 else -big),
-            left if -big <= left <= big else (big if left > 0.0 else -big),
-            rho if rho < big else big,
-            big_r if big_r < big else big,
-            clearance if -big <= clearance <= far else (far if clearance > 0.0 else -big),
+            ahead if a_lo <= ahead <= a_hi else (a_lo if ahead < a_lo else a_hi),
+            left if l_lo <= left <= l_hi else (l_lo if left < l_lo else l_hi),
+            rho if r_lo <= rho <= r_hi else (r_lo if rho < r_lo else r_hi),
+            big_r if b_lo <= big_r <= b_hi else (b_lo if big_r < b_lo else b_hi),
+            clearance if c_lo <= clearance <= c_hi else (c_lo if clearance < c_lo else c_hi),
         )
-    values += _padding(big) * (n_observed - len(order))
+    values += spec.padding * (slots - len(order))
     return np.array(values, dtype=np.float32)
 
 
 def encode_batch(
     states: np.ndarray,
-    goals: np.ndarray,
-    centers: np.ndarray,
-    safety_distances: np.ndarray,
-    release_distances: np.ndarray,
+    layouts: Any,
     distances: np.ndarray,
-    y1: np.ndarray,
-    y2: np.ndarray,
-    n_observed: int,
-    obs_range: float,
+    outputs: SafetyOutputs,
+    spec: ObservationSpec,
 ) -> np.ndarray:
     """The observations of a batch, ``(n, obs_dim)``; the same layout as :func:`encode_at`.
 
-    ``states`` ``(n, 3)``, ``goals`` ``(n, 2)``, ``centers`` ``(n, m, 2)``, ``ρ`` and ``R``
-    ``(n, m)``, and ``distances`` = ``|p - c_i|`` ``(n, m)``
-    (:func:`multigoal_env.outputs.obstacle_distances`). Padding obstacles (``ρ = 0``, far away)
-    sort last and are encoded as padding. The heading's cosine and sine are taken in single
-    precision, the precision of the observation (so entries may differ from :func:`encode_at`'s
-    in their last bit).
+    :param states: ``(n, 3)``, the states ``(x, y, θ)``.
+    :param layouts: the padded layouts (:class:`~multigoal_env.scenario.LayoutBatch`): ``goals``
+        ``(n, 2)``, ``centers`` ``(n, m, 2)``, ``safety_distances`` and ``release_distances``
+        ``(n, m)``. Padding obstacles (``ρ = 0``, far away) sort last and are encoded as padding.
+    :param distances: ``|p - c_i|``, ``(n, m)`` (:func:`multigoal_env.outputs.obstacle_distances`).
+    :param outputs: the robots' outputs (``y1``, ``y2``, arrays ``(n,)``).
+    :param spec: the slots and the range.
+
+    The heading's cosine and sine are taken in single precision, the precision of the observation
+    (so entries may differ from :func:`encode_at`'s in their last bit).
     """
     n = len(states)
-    big = obs_range
+    slots = spec.n_observed_obstacles
     x, y = states[:, 0], states[:, 1]
     theta = states[:, 2].astype(np.float32)
     cos_t, sin_t = np.cos(theta), np.sin(theta)  # float32: SIMD, and the observation's precision
-    # Filled feature by feature (contiguous rows), handed out as (n, obs_dim).
-    rows = np.empty((observation_size(n_observed), n), dtype=np.float32)
+    # Filled feature by feature (contiguous rows), clipped at the end, handed out as (n, obs_dim).
+    rows = np.empty((spec.size, n), dtype=np.float32)
     # Differences of positions in double precision, then single: products in the observation's
     # precision are half the memory traffic.
+    goals = layouts.goals
     to_goal_x = (goals[:, 0] - x).astype(np.float32)
     to_goal_y = (goals[:, 1] - y).astype(np.float32)
-    np.clip(-to_goal_x, -big, big, out=rows[0])
-    np.clip(-to_goal_y, -big, big, out=rows[1])
-    rows[2] = cos_t
-    rows[3] = sin_t
-    np.clip(cos_t * to_goal_x + sin_t * to_goal_y, -big, big, out=rows[4])
-    np.clip(cos_t * to_goal_y - sin_t * to_goal_x, -big, big, out=rows[5])
-    np.minimum(y1, 2.0 * big, out=rows[6])
-    np.minimum(y2, Y2_MAX, out=rows[7])
+    np.negative(to_goal_x, out=rows[_HEAD_INDEX["goal_offset_x"]])
+    np.negative(to_goal_y, out=rows[_HEAD_INDEX["goal_offset_y"]])
+    rows[_HEAD_INDEX["cos_heading"]] = cos_t
+    rows[_HEAD_INDEX["sin_heading"]] = sin_t
+    np.add(cos_t * to_goal_x, sin_t * to_goal_y, out=rows[_HEAD_INDEX["goal_ahead"]])
+    np.subtract(cos_t * to_goal_y, sin_t * to_goal_x, out=rows[_HEAD_INDEX["goal_left"]])
+    rows[_HEAD_INDEX["y1"]] = outputs.y1
+    rows[_HEAD_INDEX["y2"]] = outputs.y2
+    safety_distances = layouts.safety_distances
     m = safety_distances.shape[1]
-    k = min(m, n_observed)
-    padding = np.array(_padding(big), dtype=np.float32)[:, None]
-    for slot in range(k, n_observed):
-        start = HEAD_SIZE + FEATURES_PER_OBSTACLE * slot
-        rows[start : start + FEATURES_PER_OBSTACLE] = padding
-    if k == 0:
-        return rows.T
-    clearance = distances - safety_distances
-    order = None
-    if m > 1:  # the k obstacles of smallest clearance (padding, far away, sorts last)
-        order = np.argsort(clearance, axis=1, kind="stable")[:, :k]
-    index = np.arange(n)
-    for slot in range(k):
-        if order is None:
-            c, rho, big_r, clear = (
-                centers[:, 0],
-                safety_distances[:, 0],
-                release_distances[:, 0],
-                clearance[:, 0],
-            )
-        else:
-            j = order[:, slot]
-            c = centers[index, j]
-            rho, big_r, clear = safety_distances[index, j], release_distances[index, j], clearance[index, j]
-        dx, dy = (c[:, 0] - x).astype(np.float32), (c[:, 1] - y).astype(np.float32)
-        start = HEAD_SIZE + FEATURES_PER_OBSTACLE * slot
-        np.clip(cos_t * dx + sin_t * dy, -big, big, out=rows[start])
-        np.clip(cos_t * dy - sin_t * dx, -big, big, out=rows[start + 1])
-        np.minimum(rho, big, out=rows[start + 2])
-        np.minimum(big_r, big, out=rows[start + 3])
-        np.clip(clear, -big, 2.0 * big, out=rows[start + 4])
-        empty = rho <= 0.0
-        if empty.any():  # fewer obstacles than slots: this slot is padding for those robots
-            rows[start : start + FEATURES_PER_OBSTACLE, empty] = padding
+    k = min(m, slots)
+    padding = np.array(spec.padding, dtype=np.float32)[:, None]
+    for slot in range(k, slots):
+        rows[_slot_start(slot) : _slot_start(slot + 1)] = padding
+    if k > 0:
+        _encode_obstacles(rows, x, y, cos_t, sin_t, layouts, distances, k, padding)
+    np.minimum(rows, spec.high[:, None], out=rows)
+    np.maximum(rows, spec.low[:, None], out=rows)
     return rows.T
 
 
-def _padding(big: float) -> tuple[float, ...]:
-    """The features of an empty obstacle slot: zeros, and the clearance at its bound."""
-    return (0.0, 0.0, 0.0, 0.0, 2.0 * big)
+def _slot_start(slot: int) -> int:
+    return HEAD_SIZE + FEATURES_PER_OBSTACLE * slot
+
+
+def _encode_obstacles(
+    rows: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    cos_t: np.ndarray,
+    sin_t: np.ndarray,
+    layouts: Any,
+    distances: np.ndarray,
+    k: int,
+    padding: np.ndarray,
+) -> None:
+    """Fill the first ``k`` obstacle slots of ``rows`` (unclipped): the ``k`` nearest obstacles."""
+    centers, safety_distances = layouts.centers, layouts.safety_distances
+    release_distances = layouts.release_distances
+    clearance = distances - safety_distances
+    order = None
+    if safety_distances.shape[1] > 1:  # the k obstacles of smallest clearance (padding sorts last)
+        order = np.argsort(clearance, axis=1, kind="stable")[:, :k]
+    index = np.arange(len(x))
+    ahead, left = _SLOT_INDEX["obstacle_ahead"], _SLOT_INDEX["obstacle_left"]
+    rho_at, big_r_at = _SLOT_INDEX["safety_distance"], _SLOT_INDEX["release_distance"]
+    clear_at = _SLOT_INDEX["clearance"]
+    for slot in range(k):
+        if order is None:
+            c, rho = centers[:, 0], safety_distances[:, 0]
+            big_r, clear = release_distances[:, 0], clearance[:, 0]
+        else:
+            j = order[:, slot]
+            c, rho = centers[index, j], safety_distances[index, j]
+            big_r, clear = release_distances[index, j], clearance[index, j]
+        dx, dy = (c[:, 0] - x).astype(np.float32), (c[:, 1] - y).astype(np.float32)
+        start = _slot_start(slot)
+        np.add(cos_t * dx, sin_t * dy, out=rows[start + ahead])
+        np.subtract(cos_t * dy, sin_t * dx, out=rows[start + left])
+        rows[start + rho_at] = rho
+        rows[start + big_r_at] = big_r
+        rows[start + clear_at] = clear
+        empty = rho <= 0.0
+        if empty.any():  # fewer obstacles than slots: this slot is padding for those robots
+            rows[start : start + FEATURES_PER_OBSTACLE, empty] = padding
+
+
+def _format_bound(value: float, per_range: bool) -> str:
+    if not per_range:
+        return f"{value:g}"
+    if value == 0.0:
+        return "0"
+    coefficient = {1.0: "", -1.0: "-"}.get(value, f"{value:g}")
+    return f"{coefficient}L"
+
+
+def _format_bounds(feature: Feature) -> str:
+    if feature.low == -feature.high:
+        return f"``±{_format_bound(feature.high, feature.per_range)}``"
+    low, high = (_format_bound(v, feature.per_range) for v in (feature.low, feature.high))
+    return f"``[{low}, {high}]``"
+
+
+def feature_table(style: str) -> str:
+    """The layout as a table, ``"rst"`` (the module docstring's) or ``"markdown"`` (the env's).
+
+    Generated from :data:`HEAD` and :data:`OBSTACLE_SLOT`; a test checks that both docstrings
+    carry it verbatim.
+    """
+    entries = [(str(i), f) for i, f in enumerate(HEAD)]
+    entries += [(f"{HEAD_SIZE + j} + {FEATURES_PER_OBSTACLE}k", f) for j, f in enumerate(OBSTACLE_SLOT)]
+    header = ("index", "feature", "entry", "unit", "bounds")
+    body = [(index, f"``{f.name}``", f.description, f.unit, _format_bounds(f)) for index, f in entries]
+    if style == "markdown":
+        lines = [header, ("---",) * len(header)]
+        lines += [tuple(cell.replace("|", "\\|") for cell in row) for row in body]
+        return "\n".join("| " + " | ".join(row) + " |" for row in lines)
+    if style == "rst":
+        widths = [max(len(row[c]) for row in [header, *body]) for c in range(len(header))]
+        rule = "  ".join("=" * width for width in widths)
+        lines = [rule, _rst_row(header, widths), rule, *(_rst_row(row, widths) for row in body), rule]
+        return "\n".join(lines)
+    raise ValueError(f"Expected `style` in ['rst', 'markdown'], actually: {style!r}")
+
+
+def _rst_row(cells: tuple[str, ...], widths: list[int]) -> str:
+    return "  ".join(cell.ljust(width) for cell, width in zip(cells, widths)).rstrip()
 
 
 @dataclass(frozen=True)
@@ -250,16 +438,20 @@ def decode(observation: Any) -> ObservedState:
         or (obs.shape[-1] - HEAD_SIZE) % FEATURES_PER_OBSTACLE != 0
         or (obs.shape[-1] < HEAD_SIZE)
     ):
-        raise ValueError(f"Expected an observation of shape (8 + 5K,) or (n, 8 + 5K), actually: {obs.shape}")
+        raise ValueError(
+            f"Expected an observation of shape ({HEAD_SIZE} + {FEATURES_PER_OBSTACLE}K,) or "
+            f"(n, {HEAD_SIZE} + {FEATURES_PER_OBSTACLE}K), actually: {obs.shape}"
+        )
     batch = obs.reshape(-1, obs.shape[-1])
-    px, py = batch[:, 0], batch[:, 1]
-    cos_t, sin_t = batch[:, 2], batch[:, 3]
+    px, py = batch[:, _HEAD_INDEX["goal_offset_x"]], batch[:, _HEAD_INDEX["goal_offset_y"]]
+    cos_t, sin_t = batch[:, _HEAD_INDEX["cos_heading"]], batch[:, _HEAD_INDEX["sin_heading"]]
     theta = np.arctan2(sin_t, cos_t)
     slots = batch[:, HEAD_SIZE:].reshape(len(batch), -1, FEATURES_PER_OBSTACLE)
-    ahead, left = slots[..., 0], slots[..., 1]
+    ahead, left = slots[..., _SLOT_INDEX["obstacle_ahead"]], slots[..., _SLOT_INDEX["obstacle_left"]]
     c, s = cos_t[:, None], sin_t[:, None]
     centers = np.stack([px[:, None] + c * ahead - s * left, py[:, None] + s * ahead + c * left], axis=-1)
-    rho, big_r = slots[..., 2], slots[..., 3]
+    rho = slots[..., _SLOT_INDEX["safety_distance"]]
+    big_r = slots[..., _SLOT_INDEX["release_distance"]]
     states = np.stack([px, py, theta], axis=-1)
     if obs.ndim == 2:
         layout = ObservedLayout((0.0, 0.0), centers, rho, big_r, rows=())

@@ -112,11 +112,11 @@ def outputs_at(
 ) -> SafetyOutputs:
     """The outputs of one robot at ``(x, y)``, in plain floats.
 
-    Args:
-        x, y: position [m].
-        goal: the goal ``(g_x, g_y)`` [m].
-        rows: the obstacles as ``(ξ_i, ψ_i, ρ_i, R_i)`` (``Scenario.rows``).
-        distances: ``distances_at(x, y, rows)`` if already computed.
+    :param x: abscissa of the position [m].
+    :param y: ordinate of the position [m].
+    :param goal: the goal ``(g_x, g_y)`` [m].
+    :param rows: the obstacles as ``(ξ_i, ψ_i, ρ_i, R_i)`` (``Scenario.rows``) [m].
+    :param distances: ``distances_at(x, y, rows)`` if already computed [m].
     """
     if distances is None:
         distances = distances_at(x, y, rows)
@@ -139,32 +139,29 @@ def obstacle_distances(positions: np.ndarray, centers: np.ndarray) -> np.ndarray
     return np.sqrt(dx * dx + dy * dy)
 
 
-def batch_outputs(
-    positions: np.ndarray,
-    goal: np.ndarray,
-    centers: np.ndarray,
-    safety_distances: np.ndarray,
-    release_distances: np.ndarray,
-    distances: np.ndarray | None = None,
-) -> SafetyOutputs:
+def batch_outputs(positions: np.ndarray, layouts: Any, distances: np.ndarray | None = None) -> SafetyOutputs:
     """The outputs of robots at ``positions`` ``(..., 2)``, as arrays of shape ``(...)``.
 
-    ``goal`` broadcasts against ``(..., 2)``; ``centers`` against ``(..., n, 2)`` and the two
-    distances against ``(..., n)``, so each robot may have a layout of its own. Padding obstacles
-    with distances 0 and a far centre (as the vector environment does) leaves every output
-    unchanged. ``distances``: ``obstacle_distances(positions, centers)`` if already computed.
+    :param positions: the positions ``(..., 2)`` [m].
+    :param layouts: the goals and obstacles: anything with ``goals``, ``centers``,
+        ``safety_distances`` and ``release_distances`` (a
+        :class:`~multigoal_env.scenario.LayoutBatch`). ``goals`` broadcasts against ``(..., 2)``,
+        ``centers`` against ``(..., m, 2)`` and the two distances against ``(..., m)``, so each
+        robot may have a layout of its own, or all share one (a batch of one layout). Padding
+        obstacles with distances 0 and a far centre leave every output unchanged.
+    :param distances: ``obstacle_distances(positions, layouts.centers)`` if already computed [m].
     """
     positions = np.asarray(positions, dtype=np.float64)
     if distances is None:
-        distances = obstacle_distances(positions, centers)
-    goal = np.asarray(goal)
-    to_goal_x = positions[..., 0] - goal[..., 0]
-    to_goal_y = positions[..., 1] - goal[..., 1]
+        distances = obstacle_distances(positions, layouts.centers)
+    goals = np.asarray(layouts.goals)
+    to_goal_x = positions[..., 0] - goals[..., 0]
+    to_goal_y = positions[..., 1] - goals[..., 1]
     return derive(
         np.sqrt(to_goal_x * to_goal_x + to_goal_y * to_goal_y),
         _minimum_over_obstacles(distances),
-        _minimum_over_obstacles(distances - safety_distances),
-        _minimum_over_obstacles(distances - release_distances),
+        _minimum_over_obstacles(distances - layouts.safety_distances),
+        _minimum_over_obstacles(distances - layouts.release_distances),
     )
 
 

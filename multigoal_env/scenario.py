@@ -258,6 +258,12 @@ class LayoutBatch:
             np.zeros((n, m), order="F"),
         )
 
+    def take(self, rows: np.ndarray) -> LayoutBatch:
+        """The layouts of the robots ``rows`` (an index array), as a new batch (copies)."""
+        return LayoutBatch(
+            self.goals[rows], self.centers[rows], self.safety_distances[rows], self.release_distances[rows]
+        )
+
     def tile(self, n: int) -> LayoutBatch:
         """The first layout, repeated for ``n`` robots."""
         batch = LayoutBatch.empty(n, self.centers.shape[1])

@@ -69,3 +69,8 @@ class Task:
             "violation": -self.violation_penalty * outputs.cost,
             "time": -self.time_penalty * dt,
         }
+
+    @staticmethod
+    def reward(terms: dict[str, Any]) -> Any:
+        """The reward: the sum of the terms of :meth:`reward_terms`, in their order."""
+        return terms["progress"] + terms["goal"] + terms["violation"] + terms["time"]

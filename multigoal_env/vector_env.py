@@ -2,17 +2,24 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from multigoal_env.action import DEFAULT_MAX_SPEED, DEFAULT_MAX_TURN_RATE
-from multigoal_env.disturbance import Disturbance
+from multigoal_env.action import ActionScaling, make_action_space
+from multigoal_env.config import EnvConfig
+from multigoal_env.disturbance import Disturbance, DisturbanceContext
 from multigoal_env.dynamics import flow
-from multigoal_env.env import MultigoalUnicycleEnv
+from multigoal_env.episode import (
+    INFO_KEYS,
+    batch_episode_info,
+    check_starts,
+    read_reset_options,
+    reset_needed,
+)
 from multigoal_env.mathops import ARRAY
 from multigoal_env.observation import encode_batch
 from multigoal_env.outputs import SafetyOutputs, batch_outputs, obstacle_distances
@@ -23,15 +30,10 @@ from multigoal_env.scenario import (
     ScenarioSource,
     sample_starts,
 )
+from multigoal_env.task import Task
 from multigoal_env.validation import positive_int
 
 __all__ = ["MultigoalUnicycleVectorEnv"]
-
-_RESET_OPTIONS = ("state", "reset_mask")
-_INFO_KEYS = (
-    "y1", "y2", "clearance", "violation_depth", "cost", "episode_cost",
-    "is_success", "in_x1", "in_x2", "time",
-)  # fmt: skip
 
 
 class MultigoalUnicycleVectorEnv(VectorEnv):
@@ -57,7 +59,19 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
     **Time limit.** ``max_episode_steps`` (given by ``gymnasium.make_vec`` from the registration)
     truncates each robot's episode, as ``TimeLimit`` does for the single environment.
 
-    The other keyword arguments are the single environment's; rendering is not offered.
+    **Reset options.** ``state``, ``(k, 3)`` for the ``k`` robots reset, and ``reset_mask``, read
+    by the single environment's parser (:func:`multigoal_env.episode.read_reset_options`), with
+    its messages, before anything is seeded or drawn; a given start inside a safety disk is found
+    on the drawn layouts, before anything is installed. A rejected reset changes no robot.
+
+    :param num_envs: the number of robots ``n``.
+    :param max_episode_steps: the time limit of every robot's episode [steps], or None.
+    :param autoreset_mode: Gymnasium's :class:`~gymnasium.vector.AutoresetMode` (or its value).
+    :param render_mode: None only: the vector environment does not render.
+
+    The other keywords are the single environment's (:class:`~multigoal_env.config.EnvConfig`),
+    with the same defaults; the validated parameters are :attr:`config`. Unknown keywords raise
+    ``TypeError``.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -66,19 +80,19 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
         self,
         num_envs: int,
         *,
-        scenario: str | ScenarioSource = "paper",
-        dt: float = 0.05,
-        max_speed: float = DEFAULT_MAX_SPEED,
-        max_turn_rate: float = DEFAULT_MAX_TURN_RATE,
-        goal_tolerance: float = 0.05,
-        n_observed_obstacles: int = 3,
-        observation_range: float = 10.0,
-        progress_weight: float = 10.0,
-        goal_bonus: float = 10.0,
-        violation_penalty: float = 5.0,
-        time_penalty: float = 1.0,
-        terminate_on_violation: bool = False,
-        disturbance: Disturbance | None = None,
+        scenario: str | ScenarioSource = EnvConfig.scenario,
+        dt: float = EnvConfig.dt,
+        max_speed: float = EnvConfig.max_speed,
+        max_turn_rate: float = EnvConfig.max_turn_rate,
+        goal_tolerance: float = EnvConfig.goal_tolerance,
+        n_observed_obstacles: int = EnvConfig.n_observed_obstacles,
+        observation_range: float = EnvConfig.observation_range,
+        progress_weight: float = EnvConfig.progress_weight,
+        goal_bonus: float = EnvConfig.goal_bonus,
+        violation_penalty: float = EnvConfig.violation_penalty,
+        time_penalty: float = EnvConfig.time_penalty,
+        terminate_on_violation: bool = EnvConfig.terminate_on_violation,
+        disturbance: Disturbance | None = EnvConfig.disturbance,
         max_episode_steps: int | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: None = None,
@@ -95,28 +109,29 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
             ) from None
         if render_mode is not None:
             raise ValueError(f"The vector environment does not render, got `render_mode`={render_mode!r}")
-        # One single environment holds the validated parameters, the spaces, and the per-robot
-        # seeded draws of reset(seed=...): one source for all of them.
-        self.single_env = MultigoalUnicycleEnv(
-            scenario=scenario, dt=dt, max_speed=max_speed, max_turn_rate=max_turn_rate,
-            goal_tolerance=goal_tolerance, n_observed_obstacles=n_observed_obstacles,
-            observation_range=observation_range, progress_weight=progress_weight,
-            goal_bonus=goal_bonus, violation_penalty=violation_penalty, time_penalty=time_penalty,
-            terminate_on_violation=terminate_on_violation, disturbance=disturbance,
-        )  # fmt: skip
-        single = self.single_env
-        self.num_envs = int(num_envs)
-        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self.config = EnvConfig(
+            scenario=scenario,
+            dt=dt,
+            max_speed=max_speed,
+            max_turn_rate=max_turn_rate,
+            goal_tolerance=goal_tolerance,
+            n_observed_obstacles=n_observed_obstacles,
+            observation_range=observation_range,
+            progress_weight=progress_weight,
+            goal_bonus=goal_bonus,
+            violation_penalty=violation_penalty,
+            time_penalty=time_penalty,
+            terminate_on_violation=terminate_on_violation,
+            disturbance=disturbance,
+        )
+        """The validated parameters, the single environment's."""
+        self.num_envs = num_envs
+        self.max_episode_steps = max_episode_steps
         self.autoreset_mode = autoreset_mode
         self.metadata = {**self.metadata, "autoreset_mode": autoreset_mode}
         self.render_mode = None
-        self.dt = single.dt
-        self.task = single.task
-        self.action_scaling = single.action_scaling
-        self.disturbance = single.disturbance
-        self.scenario_source = single.scenario_source
-        self.single_observation_space = single.observation_space
-        self.single_action_space = single.action_space
+        self.single_observation_space = self.config.observation.space()
+        self.single_action_space = make_action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
 
@@ -133,6 +148,40 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
         self._autoreset = np.zeros(n, dtype=bool)
         self._all = np.ones(n, dtype=bool)
         self._all.flags.writeable = False
+
+    # ------------------------------------------------------------------------------------------
+    # Parameters (read from :attr:`config`)
+
+    @property
+    def scenario_source(self) -> ScenarioSource:
+        """Where each episode's layout is drawn from."""
+        return self.config.scenario  # type: ignore[return-value]
+
+    @property
+    def dt(self) -> float:
+        """The control period [s]."""
+        return self.config.dt
+
+    @property
+    def action_scaling(self) -> ActionScaling:
+        return self.config.action_scaling
+
+    @property
+    def task(self) -> Task:
+        return self.config.task
+
+    @property
+    def disturbance(self) -> Disturbance | None:
+        return self.config.disturbance
+
+    @property
+    def n_observed_obstacles(self) -> int:
+        return self.config.n_observed_obstacles
+
+    @property
+    def observation_range(self) -> float:
+        """[m]"""
+        return self.config.observation_range
 
     # ------------------------------------------------------------------------------------------
     # Draws
@@ -157,6 +206,46 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
             )
         return sample_starts(rng, region, layouts)
 
+    def _draw(self, rows: np.ndarray, seed: int | None, draw_starts: bool) -> _Episodes:
+        """New episodes for ``rows``, drawn but not installed: seeded robot by robot (robot ``i``
+        as the single environment seeded ``seed + i``), or from ``np_random`` at once."""
+        disturbance = self.disturbance
+        if seed is None:
+            rng = self.np_random
+            layouts = self._draw_layouts(rng, len(rows))
+            starts = self._draw_starts(rng, layouts) if draw_starts else None
+            episodes = None if disturbance is None else disturbance.start(rng, n=len(rows))
+            return _Episodes(layouts, starts, episodes)
+        scenarios, starts_drawn, episodes_drawn = [], [], []
+        for i in rows:
+            rng, _ = seeding.np_random(int(seed) + int(i))
+            scenario = self.scenario_source.sample(rng)
+            scenarios.append(scenario)
+            if draw_starts:
+                starts_drawn.append(scenario.sample_start(rng))
+            if disturbance is not None:
+                episodes_drawn.append(disturbance.start(rng))
+        episodes = None
+        if episodes_drawn and episodes_drawn[0] is not None:
+            episodes = np.stack(episodes_drawn)
+        starts = np.array(starts_drawn).reshape(-1, 3) if draw_starts else None
+        return _Episodes(LayoutBatch.from_scenarios(scenarios), starts, episodes)
+
+    def _start(self, rows: np.ndarray, episodes: _Episodes, starts: np.ndarray) -> None:
+        """Install the drawn ``episodes`` for ``rows``, from the states ``starts``."""
+        self._install(rows, episodes.layouts)
+        if episodes.disturbance is not None:
+            self._set_disturbance_episodes(rows, episodes.disturbance)
+        self.states[rows] = starts
+        self.states[rows, 2] = ARRAY.wrap(self.states[rows, 2])
+        self.steps[rows] = 0
+        self._episode_cost[rows] = 0.0
+
+    def _restart(self, rows: np.ndarray) -> None:
+        """Autoreset: new episodes for ``rows`` from ``np_random``."""
+        episodes = self._draw(rows, None, draw_starts=True)
+        self._start(rows, episodes, episodes.starts)
+
     def _install(self, rows: np.ndarray, layouts: LayoutBatch) -> None:
         """Put ``layouts`` (one per row) into :attr:`layouts`, growing the obstacle slots if need be."""
         m = layouts.centers.shape[1]
@@ -179,38 +268,6 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
         current.safety_distances[rows] = pad.safety_distances
         current.release_distances[rows] = pad.release_distances
 
-    def _reset_rows(self, rows: np.ndarray, seed: int | None, states: np.ndarray | None) -> None:
-        """Draw new episodes for ``rows``: seeded robot by robot, or from ``np_random`` at once."""
-        if seed is not None:
-            scenarios, starts, episodes = [], [], []
-            for i in rows:
-                rng, _ = seeding.np_random(int(seed) + int(i))
-                scenario = self.scenario_source.sample(rng)
-                scenarios.append(scenario)
-                if states is None:
-                    starts.append(scenario.sample_start(rng))
-                if self.disturbance is not None:
-                    episodes.append(self.disturbance.start(rng))
-            layouts = LayoutBatch.from_scenarios(scenarios)
-            self._install(rows, layouts)
-            drawn = np.array(starts) if states is None else None
-            if self.disturbance is not None and episodes[0] is not None:
-                self._set_disturbance_episodes(rows, np.stack(episodes))
-        else:
-            rng = self.np_random
-            layouts = self._draw_layouts(rng, len(rows))
-            self._install(rows, layouts)
-            drawn = self._draw_starts(rng, layouts) if states is None else None
-            if self.disturbance is not None:
-                episodes = self.disturbance.start(rng, n=len(rows))
-                if episodes is not None:
-                    self._set_disturbance_episodes(rows, episodes)
-        start = states if states is not None else drawn
-        self.states[rows] = start
-        self.states[rows, 2] = ARRAY.wrap(self.states[rows, 2])
-        self.steps[rows] = 0
-        self._episode_cost[rows] = 0.0
-
     def _set_disturbance_episodes(self, rows: np.ndarray, episodes: np.ndarray) -> None:
         """What the disturbance model keeps per episode (a drawn bias), ``(len(rows), 2)``."""
         if self._disturbance_episode is None:
@@ -223,41 +280,15 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        request = read_reset_options(options, num_envs=self.num_envs)
         super().reset(seed=seed)
-        options = {} if options is None else options
-        if not isinstance(options, dict):
-            raise ValueError(f"Expected `options` to be a dict or None, actually: {options!r}")
-        unknown = sorted(set(options) - set(_RESET_OPTIONS))
-        if unknown:
-            raise ValueError(f"Unknown reset option(s) {unknown}; known options: {list(_RESET_OPTIONS)}")
-        mask = options.get("reset_mask")
-        if mask is None:
-            rows = np.arange(self.num_envs)
-        else:
-            mask = np.asarray(mask)
-            if mask.shape != (self.num_envs,) or mask.dtype != bool:
-                raise ValueError(
-                    f"Expected `reset_mask` to be a bool array of shape ({self.num_envs},), "
-                    f"actually: {options['reset_mask']!r}"
-                )
-            rows = np.flatnonzero(mask)
-        states = options.get("state")
-        if states is not None:
-            states = np.asarray(states, dtype=np.float64)
-            if states.shape != (len(rows), 3) or not np.all(np.isfinite(states)):
-                raise ValueError(
-                    f'Expected `options["state"]` to be finite, of shape ({len(rows)}, 3), '
-                    f"actually: {options['state']!r}"
-                )
-        self._reset_rows(rows, seed, states)
-        if states is not None:
-            outputs = self._evaluate()
-            inside = np.flatnonzero(outputs.violation[rows])
-            if len(inside):
-                raise ValueError(
-                    'Expected `options["state"]` outside every safety disk, actually: robot '
-                    f"{int(rows[inside[0]])} is inside one, at {states[inside[0]].tolist()}"
-                )
+        rows, given = request.rows, request.state
+        episodes = self._draw(rows, seed, draw_starts=given is None)
+        if given is not None:
+            layouts = episodes.layouts
+            distances = obstacle_distances(given[:, :2], layouts.centers)
+            check_starts(given, distances, layouts.safety_distances, robots=rows)
+        self._start(rows, episodes, episodes.starts if given is None else given)
         self._outputs = self._evaluate()
         self._episode_cost[rows] = self._outputs.cost[rows]
         self._autoreset[rows] = False
@@ -265,12 +296,17 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if self._outputs is None:
-            raise RuntimeError("Call reset() before step()")
+            raise reset_needed("step()")
         actions = self.read_actions(actions)
-        v = actions[:, 0] * self.action_scaling.max_speed
-        omega = actions[:, 1] * self.action_scaling.max_turn_rate
+        v, omega = self.action_scaling.scale(actions[:, 0], actions[:, 1])
         if self.disturbance is not None:
-            drawn = self.disturbance.draw(self.np_random, self._disturbance_episode, n=self.num_envs)
+            layouts = self.layouts
+            context = DisturbanceContext(
+                self.states, v, omega, self.dt, layouts.centers, layouts.safety_distances
+            )
+            drawn = self.disturbance.draw(
+                self.np_random, self._disturbance_episode, n=self.num_envs, context=context
+            )
             v = v + drawn[:, 0]
             omega = omega + drawn[:, 1]
         mode = self.autoreset_mode
@@ -279,7 +315,7 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
         if mode == AutoresetMode.NEXT_STEP and self._autoreset.any():
             restart = np.flatnonzero(self._autoreset)
         if restart is not None and len(restart):
-            self._reset_rows(restart, None, None)
+            self._restart(restart)
             restarted = self.states[restart].copy()
         states = self.states
         x, y, theta = flow(states[:, 0], states[:, 1], states[:, 2], v, omega, self.dt)
@@ -291,10 +327,11 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
             self.steps[restart] = 0
         outputs = self._outputs = self._evaluate()
         self._episode_cost += outputs.cost
-        terms = self.task.reward_terms(previous_y1, outputs, self.dt)
+        task = self.task
+        terms = task.reward_terms(previous_y1, outputs, self.dt)
+        rewards = task.reward(terms)
         terms["time"] = np.full(self.num_envs, terms["time"])  # the one term that is not per robot
-        rewards = terms["progress"] + terms["goal"] + terms["violation"] + terms["time"]
-        terminated = self.task.terminated(outputs)
+        terminated = task.terminated(outputs)
         if self.max_episode_steps is None:
             truncated = np.zeros(self.num_envs, dtype=bool)
         else:
@@ -319,11 +356,11 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
             info["_final_obs"] = done.copy()
             info["final_info"] = final_info
             info["_final_info"] = done.copy()
-            self._reset_rows(rows, None, None)
+            self._restart(rows)
             self._evaluate(rows)
             self._episode_cost[rows] = outputs.cost[rows]
             fresh = self._info(outputs)
-            for key in _INFO_KEYS:
+            for key in INFO_KEYS:
                 info[key][rows] = fresh[key][rows]
             obs[rows] = self._observe(rows)
         if mode == AutoresetMode.NEXT_STEP:
@@ -360,18 +397,12 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
         layouts = self.layouts
         if rows is None:
             self._distances = obstacle_distances(self.states[:, :2], layouts.centers)
-            return batch_outputs(
-                self.states[:, :2], layouts.goals, layouts.centers,
-                layouts.safety_distances, layouts.release_distances, self._distances,
-            )  # fmt: skip
+            return batch_outputs(self.states[:, :2], layouts, self._distances)
         positions = self.states[rows, :2]
-        distances = obstacle_distances(positions, layouts.centers[rows])
+        sub = layouts.take(rows)
+        distances = obstacle_distances(positions, sub.centers)
         self._distances[rows] = distances
-        sub = batch_outputs(
-            positions, layouts.goals[rows], layouts.centers[rows], layouts.safety_distances[rows],
-            layouts.release_distances[rows], distances,
-        )  # fmt: skip
-        for full, part in zip(self._outputs, sub):
+        for full, part in zip(self._outputs, batch_outputs(positions, sub, distances)):
             full[rows] = part
         return self._outputs
 
@@ -379,7 +410,7 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
     def outputs(self) -> SafetyOutputs:
         """The outputs of the current states."""
         if self._outputs is None:
-            raise RuntimeError("Call reset() before reading the outputs")
+            raise reset_needed("reading the outputs")
         return self._outputs
 
     @property
@@ -395,43 +426,22 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
         if not validated:
             actions = self.read_actions(actions)
         s = self.states
-        x, y, theta = flow(
-            s[:, 0], s[:, 1], s[:, 2], actions[:, 0] * self.action_scaling.max_speed,
-            actions[:, 1] * self.action_scaling.max_turn_rate, self.dt,
-        )  # fmt: skip
+        v, omega = self.action_scaling.scale(actions[:, 0], actions[:, 1])
+        x, y, theta = flow(s[:, 0], s[:, 1], s[:, 2], v, omega, self.dt)
         predicted = np.empty((self.num_envs, 3), order="F")
         predicted[:, 0], predicted[:, 1], predicted[:, 2] = x, y, ARRAY.wrap(theta)
         return predicted
 
     def _observe(self, rows: np.ndarray | None = None) -> np.ndarray:
         """The observations of all robots, or of ``rows``."""
-        layouts, outputs = self.layouts, self._outputs
-        every = slice(None) if rows is None else rows
-        return encode_batch(
-            self.states[every], layouts.goals[every], layouts.centers[every],
-            layouts.safety_distances[every], layouts.release_distances[every],
-            self._distances[every], outputs.y1[every], outputs.y2[every],
-            self.single_env.n_observed_obstacles, self.single_env.observation_range,
-        )  # fmt: skip
+        spec = self.config.observation
+        if rows is None:
+            return encode_batch(self.states, self.layouts, self._distances, self._outputs, spec)
+        outputs = SafetyOutputs(*(value[rows] for value in self._outputs))
+        return encode_batch(self.states[rows], self.layouts.take(rows), self._distances[rows], outputs, spec)
 
     def _info(self, outputs: SafetyOutputs) -> dict[str, Any]:
-        # The outputs' arrays are new at every evaluation; y1, which the next step's reward
-        # reads, is handed out as a copy, so that nothing a caller does to info reaches the env.
-        info: dict[str, Any] = {
-            "y1": outputs.y1.copy(),
-            "y2": outputs.y2,
-            "clearance": outputs.clearance,
-            "violation_depth": outputs.violation_depth,
-            "cost": outputs.cost,
-            "episode_cost": self._episode_cost.copy(),
-            "is_success": self.task.success(outputs.y1),
-            "in_x1": outputs.in_x1,
-            "in_x2": outputs.in_x2,
-            "time": self.steps * self.dt,
-        }
-        for key in _INFO_KEYS:
-            info["_" + key] = self._all
-        return info
+        return batch_episode_info(outputs, self.task, self._episode_cost, self.steps * self.dt, self._all)
 
     def scenario(self, i: int) -> Scenario:
         """Robot ``i``'s layout in force, as a :class:`~multigoal_env.scenario.Scenario`."""
@@ -439,3 +449,11 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
 
     def __repr__(self) -> str:
         return f"MultigoalUnicycleVectorEnv(num_envs={self.num_envs})"
+
+
+class _Episodes(NamedTuple):
+    """New episodes for some robots, drawn and not yet installed."""
+
+    layouts: LayoutBatch
+    starts: np.ndarray | None
+    disturbance: np.ndarray | None

@@ -6,7 +6,7 @@ import re
 import numpy as np
 import pytest
 
-from multigoal_env.action import ActionScaling, read_action
+from multigoal_env.action import ActionScaling, make_action_space, read_action
 
 
 def test_scaling_both_ways():
@@ -35,3 +35,15 @@ def test_read_action_clips_and_accepts_lists():
 def test_scaling_is_validated(kwargs, message):
     with pytest.raises(ValueError, match=re.escape(message)):
         ActionScaling(**kwargs)
+
+
+def test_scale_is_elementwise_and_the_space_is_the_unit_box():
+    scaling = ActionScaling(max_speed=2.0, max_turn_rate=4.0)
+    assert scaling.scale(0.5, -0.25) == (1.0, -1.0)
+    v, omega = scaling.scale(np.array([0.5, 1.0]), np.array([0.0, -1.0]))
+    np.testing.assert_array_equal(v, [1.0, 2.0])
+    np.testing.assert_array_equal(omega, [0.0, -4.0])
+    space = make_action_space()
+    assert space.shape == (2,) and space.dtype == np.float32
+    np.testing.assert_array_equal(space.low, [-1.0, -1.0])
+    np.testing.assert_array_equal(space.high, [1.0, 1.0])

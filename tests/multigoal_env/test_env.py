@@ -25,9 +25,17 @@ from multigoal_env import (
 
 ENV_IDS = list(multigoal_env.ENV_IDS)
 INFO_KEYS = {
-    "y1", "y2", "clearance", "violation_depth", "cost", "episode_cost",
-    "is_success", "in_x1", "in_x2", "time",
-}  # fmt: skip
+    "y1",
+    "y2",
+    "clearance",
+    "violation_depth",
+    "cost",
+    "episode_cost",
+    "is_success",
+    "in_x1",
+    "in_x2",
+    "time",
+}
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -37,6 +45,7 @@ def test_registered_with_time_limit(env_id):
     assert isinstance(env.unwrapped, MultigoalUnicycleEnv)
 
 
+@pytest.mark.slow
 def test_make_with_module_prefix_needs_no_prior_import():
     code = (
         "import gymnasium as gym\n"
@@ -105,8 +114,8 @@ def test_info_on_reset_and_step_is_new_each_call():
 
 
 def test_reward_is_the_documented_formula():
-    env = gym.make("MultigoalUnicycle-v0", progress_weight=2.0, goal_bonus=3.0,
-                   violation_penalty=4.0, time_penalty=0.5)  # fmt: skip
+    weights = {"progress_weight": 2.0, "goal_bonus": 3.0, "violation_penalty": 4.0, "time_penalty": 0.5}
+    env = gym.make("MultigoalUnicycle-v0", **weights)
     # Start just outside the safety disk, heading into the obstacle: a violating step follows.
     _, info = env.reset(seed=0, options={"state": (0.5, 1.02, -math.pi / 2)})
     previous = info["y1"]
@@ -187,10 +196,18 @@ def test_bad_actions_raise_and_leave_the_state_unchanged(action, message):
         ({"start": (1, 2, 3)}, "Unknown reset option(s) ['start']; known options: ['state']"),
         (
             {"state": (0.5, 0.5, 0.0)},
-            'Expected `options["state"]` outside the safety disk of obstacle 0',
+            'Expected `options["state"]` outside every safety disk, actually: [0.5, 0.5, 0.0] is '
+            "inside that of obstacle 0 (rho = 0.5), at distance 0 of its centre",
         ),
-        ({"state": (1.0, math.nan, 0.0)}, 'Expected `options["state"]` to be finite'),
-        ({"state": (1.0, 2.0)}, 'Expected `options["state"]` to be (x, y, theta)'),
+        (
+            {"state": (1.0, math.nan, 0.0)},
+            'Expected `options["state"]` to be finite, actually: (1.0, nan, 0.0)',
+        ),
+        (
+            {"state": (1.0, 2.0)},
+            'Expected `options["state"]` to be (x, y, theta), of shape (3,), actually: (1.0, 2.0)',
+        ),
+        ({"state": "abc"}, 'Expected `options["state"]` to be (x, y, theta), of shape (3,)'),
         ([("state", 1)], "Expected `options` to be a dict or None"),
     ],
 )
@@ -198,6 +215,21 @@ def test_bad_reset_options(options, message):
     env = gym.make("MultigoalUnicycle-v0")
     with pytest.raises(ValueError, match=re.escape(message)):
         env.reset(seed=0, options=options)
+
+
+@pytest.mark.parametrize("options", [{"start": 1}, {"state": (1.0, 2.0)}, {"state": (0.5, 0.5, 0.0)}])
+def test_bad_reset_options_leave_the_episode_unchanged(options):
+    env = MultigoalUnicycleEnv(disturbance=UniformDisturbance(speed=0.1, turn_rate=0.1))
+    env.reset(seed=3)
+    env.step(np.array([0.5, 0.1]))
+    state, time, scenario, outputs = env.state, env.time, env.scenario, env.outputs
+    generator = env.np_random.bit_generator.state
+    with pytest.raises(ValueError):
+        env.reset(seed=9, options=options)
+    np.testing.assert_array_equal(env.state, state)
+    assert (env.time, env.scenario, env.outputs) == (time, scenario, outputs)
+    if "state" not in options or len(options["state"]) != 3:  # rejected before any draw
+        assert env.np_random.bit_generator.state == generator
 
 
 def test_reset_from_a_given_state():

@@ -8,16 +8,24 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+import multigoal_env.observation as observation_module
+from multigoal_env import MultigoalUnicycleEnv
 from multigoal_env.observation import (
+    FEATURES_PER_OBSTACLE,
+    HEAD,
     HEAD_SIZE,
+    OBSTACLE_SLOT,
+    Y2_MAX,
+    ObservationSpec,
     decode,
     encode_at,
     encode_batch,
+    feature_table,
     make_observation_space,
     observation_size,
 )
-from multigoal_env.outputs import distances_at, obstacle_distances, outputs_at
-from multigoal_env.scenario import ClutterGenerator, paper_scenario
+from multigoal_env.outputs import batch_outputs, distances_at, obstacle_distances, outputs_at
+from multigoal_env.scenario import ClutterGenerator, LayoutBatch, paper_scenario
 
 coords = st.floats(-4.0, 4.0, allow_nan=False)
 angles = st.floats(-math.pi, math.pi, allow_nan=False)
@@ -26,8 +34,14 @@ angles = st.floats(-math.pi, math.pi, allow_nan=False)
 def observe(x, y, theta, scenario, k=3, obs_range=10.0):
     distances = distances_at(x, y, scenario.rows)
     out = outputs_at(x, y, scenario.goal, scenario.rows, distances)
-    obs = encode_at(x, y, theta, scenario.goal, scenario.rows, distances, out.y1, out.y2, k, obs_range)
+    obs = encode_at((x, y, theta), scenario, distances, out, ObservationSpec(k, obs_range))
     return obs, out
+
+
+def observe_batch(states, layouts, k=3, obs_range=10.0):
+    distances = obstacle_distances(states[:, :2], layouts.centers)
+    out = batch_outputs(states[:, :2], layouts, distances)
+    return encode_batch(states, layouts, distances, out, ObservationSpec(k, obs_range))
 
 
 def test_layout_by_hand_on_the_paper_scenario():
@@ -79,24 +93,11 @@ far = st.floats(-15.0, 15.0, allow_nan=False)  # beyond the observation range L 
 )
 def test_batch_encoder_equals_single_encoder(points, seed):
     scenario = ClutterGenerator().sample(np.random.default_rng(seed))
-    n = len(points)
     states = np.array(points)
     # Pad the layout with an inert obstacle, as the vector environment does.
-    centers = np.concatenate([scenario.centers, [[1e9, 1e9]]])
-    rho = np.concatenate([scenario.safety_distances, [0.0]])
-    big_r = np.concatenate([scenario.release_distances, [0.0]])
-    singles, y1, y2 = [], [], []
-    for x, y, theta in points:
-        obs, out = observe(x, y, theta, scenario, k=4)
-        singles.append(obs)
-        y1.append(out.y1)
-        y2.append(out.y2)
-    centers = np.broadcast_to(centers, (n, *centers.shape))
-    batch = encode_batch(
-        states, np.broadcast_to(scenario.goal, (n, 2)), centers,
-        np.broadcast_to(rho, (n, len(rho))), np.broadcast_to(big_r, (n, len(rho))),
-        obstacle_distances(states[:, :2], centers), np.array(y1), np.array(y2), 4, 10.0,
-    )  # fmt: skip
+    layouts = LayoutBatch.from_scenarios([scenario], m=len(scenario.obstacles) + 1).tile(len(points))
+    singles = [observe(x, y, theta, scenario, k=4)[0] for x, y, theta in points]
+    batch = observe_batch(states, layouts, k=4)
     # The batch takes the heading's cosine and sine in single precision: a few float32 ulps.
     np.testing.assert_allclose(batch, np.array(singles), atol=1e-5)
 
@@ -115,3 +116,94 @@ def test_decode_rejects_a_foreign_vector():
         match=re.escape("Expected an observation of shape (8 + 5K,) or (n, 8 + 5K), actually: (7,)"),
     ):
         decode(np.zeros(7))
+
+
+def test_space_bounds_and_padding_come_from_the_feature_tables():
+    spec = ObservationSpec(2, 4.0)
+    assert HEAD_SIZE == len(HEAD) == 8 and FEATURES_PER_OBSTACLE == len(OBSTACLE_SLOT) == 5
+    space = make_observation_space(2, 4.0)
+    np.testing.assert_array_equal(space.low, spec.low)
+    np.testing.assert_array_equal(space.high, spec.high)
+    head_low = [-4.0, -4.0, -1.0, -1.0, -4.0, -4.0, 0.0, 0.0]
+    head_high = [4.0, 4.0, 1.0, 1.0, 4.0, 4.0, 8.0, Y2_MAX]
+    np.testing.assert_array_equal(spec.low, head_low + [-4.0, -4.0, 0.0, 0.0, -4.0] * 2)
+    np.testing.assert_array_equal(spec.high, head_high + [4.0, 4.0, 4.0, 4.0, 8.0] * 2)
+    assert spec.padding == (0.0, 0.0, 0.0, 0.0, 8.0)
+    assert spec.size == observation_size(2) == 18
+
+
+@pytest.mark.parametrize(
+    ("point", "at_high", "at_low"),
+    [
+        ((40.0, -30.0, 0.4), [0, 6, 12, 17], [1]),  # far beyond L = 1: positions, y1, clearances
+        ((-25.0, 50.0, -2.0), [1, 6, 12, 17], [0]),
+        ((0.5, 0.5, 1.0), [7, 17], []),  # at the obstacle's centre: y2
+    ],
+)
+def test_both_encoders_clip_to_the_table_bounds(point, at_high, at_low):
+    scenario = paper_scenario()
+    spec = ObservationSpec(2, 1.0)
+    obs, _ = observe(*point, scenario, k=2, obs_range=1.0)
+    batch = observe_batch(np.array([point]), LayoutBatch.from_scenarios([scenario]), k=2, obs_range=1.0)
+    for encoded in (obs, batch[0]):
+        assert np.all(encoded >= spec.low) and np.all(encoded <= spec.high)
+        np.testing.assert_array_equal(encoded[at_high], spec.high[at_high])
+        np.testing.assert_array_equal(encoded[at_low], spec.low[at_low])
+
+
+def test_empty_slots_are_the_table_padding():
+    obs, _ = observe(2.0, 1.0, 0.3, paper_scenario(), k=3, obs_range=6.0)
+    spec = ObservationSpec(3, 6.0)
+    for slot in (1, 2):
+        start = HEAD_SIZE + FEATURES_PER_OBSTACLE * slot
+        np.testing.assert_array_equal(obs[start : start + FEATURES_PER_OBSTACLE], spec.padding)
+
+
+def test_encode_at_closed_form_at_a_fixed_state():
+    # To the last bit: the float64 features, rounded once to float32.
+    obs, _ = observe(2.0, 0.3, 1.0, paper_scenario())
+    expected = np.array(
+        [2.0, 0.3, math.cos(1.0), math.sin(1.0), 0.0, 0.0, math.hypot(2.0, 0.3), 0.0], dtype=np.float32
+    )
+    ahead = -(math.cos(1.0) * 2.0 + math.sin(1.0) * 0.3)
+    left = math.sin(1.0) * 2.0 - math.cos(1.0) * 0.3
+    expected[4:6] = [ahead, left]
+    expected[7] = np.float32(1.0 / math.hypot(1.5, -0.2))
+    np.testing.assert_array_equal(obs[:8], expected)
+
+
+@pytest.mark.parametrize(
+    ("docstring", "style"),
+    [(observation_module.__doc__, "rst"), (MultigoalUnicycleEnv.__doc__, "markdown")],
+)
+def test_docstring_tables_are_the_feature_table(docstring, style):
+    table = feature_table(style)
+    text = "\n".join(line.strip() for line in docstring.splitlines())
+    assert "\n".join(line.strip() for line in table.splitlines()) in text, (
+        f"Paste multigoal_env.observation.feature_table({style!r}) into the docstring"
+    )
+
+
+def test_feature_table_rejects_an_unknown_style():
+    with pytest.raises(
+        ValueError, match=re.escape("Expected `style` in ['rst', 'markdown'], actually: 'html'")
+    ):
+        feature_table("html")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        (
+            {"n_observed_obstacles": 0},
+            "Expected `n_observed_obstacles` to be a positive integer, actually: 0",
+        ),
+        (
+            {"observation_range": -1.0},
+            "Expected `observation_range` to be positive and finite, actually: -1.0",
+        ),
+    ],
+)
+def test_observation_spec_is_validated(kwargs, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        ObservationSpec(**kwargs)

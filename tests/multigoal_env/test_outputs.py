@@ -8,9 +8,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from multigoal_env.outputs import MIN_DISTANCE, batch_outputs, outputs_at
-from multigoal_env.scenario import ClutterGenerator, paper_scenario
+from multigoal_env.scenario import ClutterGenerator, LayoutBatch, paper_scenario
 
 PAPER = paper_scenario()
+PAPER_LAYOUT = LayoutBatch.from_scenarios([PAPER])  # one layout, shared by any number of robots
 coords = st.floats(-4.0, 4.0, allow_nan=False)
 
 
@@ -24,9 +25,8 @@ def test_outputs_closed_form_on_the_paper_scenario():
     assert out.y2 == pytest.approx(1.0 / math.hypot(2.5, 3.5))
     assert out.clearance == pytest.approx(math.hypot(2.5, 3.5) - 0.5)
     assert out.release_margin == pytest.approx(math.hypot(2.5, 3.5) - 0.55)
-    assert (out.in_x1, out.in_x2, out.violation, out.violation_depth, out.cost) == (
-        True, True, False, 0.0, 0.0,
-    )  # fmt: skip
+    flags = (out.in_x1, out.in_x2, out.violation, out.violation_depth, out.cost)
+    assert flags == (True, True, False, 0.0, 0.0)
 
 
 def test_sets_at_their_boundaries():
@@ -44,18 +44,15 @@ def test_sets_at_their_boundaries():
 
 def test_y2_is_the_inverse_distance_and_stays_finite_at_a_centre():
     assert paper_at(0.5, 0.5).y2 == pytest.approx(1.0 / MIN_DISTANCE)
-    np.testing.assert_array_equal(
-        batch_outputs(np.array([[0.5, 0.5]]), PAPER.goal, PAPER.centers,
-                      PAPER.safety_distances, PAPER.release_distances).y2,
-        [1.0 / MIN_DISTANCE],
-    )  # fmt: skip
+    at_centre = batch_outputs(np.array([[0.5, 0.5]]), PAPER_LAYOUT)
+    np.testing.assert_array_equal(at_centre.y2, [1.0 / MIN_DISTANCE])
 
 
 def test_no_obstacles_means_always_safe_and_released():
     out = outputs_at(1.0, 1.0, (0.0, 0.0), ())
     assert (out.y2, out.in_x1, out.in_x2, out.cost) == (0.0, True, True, 0.0)
     assert out.clearance == math.inf
-    batch = batch_outputs(np.zeros((3, 2)), np.zeros(2), np.zeros((0, 2)), np.zeros(0), np.zeros(0))
+    batch = batch_outputs(np.zeros((3, 2)), LayoutBatch.empty(3, 0))
     assert batch.in_x1.all() and (batch.y2 == 0.0).all()
 
 
@@ -74,10 +71,7 @@ def test_x1_is_inside_x2_and_violation_is_outside(x, y):
 def test_scalar_and_batch_kernels_agree(seed, points):
     scenario = ClutterGenerator().sample(np.random.default_rng(seed))
     positions = np.array(points)
-    batch = batch_outputs(
-        positions, np.array(scenario.goal), scenario.centers,
-        scenario.safety_distances, scenario.release_distances,
-    )  # fmt: skip
+    batch = batch_outputs(positions, LayoutBatch.from_scenarios([scenario]))
     for i, (x, y) in enumerate(points):
         single = outputs_at(x, y, scenario.goal, scenario.rows)
         for name, value in single._asdict().items():
@@ -88,9 +82,7 @@ def test_scalar_and_batch_kernels_agree(seed, points):
 def test_padded_obstacles_change_nothing(points):
     positions = np.array(points)
     n = len(points)
-    goal = np.zeros((n, 2))
-    plain = batch_outputs(positions, goal, PAPER.centers, PAPER.safety_distances, PAPER.release_distances)
-    centers = np.broadcast_to(np.array([[0.5, 0.5], [1e9, 1e9]]), (n, 2, 2))
-    padded = batch_outputs(positions, goal, centers, np.array([0.5, 0.0]), np.array([0.55, 0.0]))
+    plain = batch_outputs(positions, PAPER_LAYOUT.tile(n))
+    padded = batch_outputs(positions, LayoutBatch.from_scenarios([PAPER], m=2).tile(n))
     for name in plain._fields:
         np.testing.assert_array_equal(getattr(plain, name), getattr(padded, name), err_msg=name)

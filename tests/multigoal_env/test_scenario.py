@@ -193,3 +193,12 @@ def test_derived_arrays_are_read_only_views_of_the_obstacles():
     with pytest.raises(ValueError):
         scenario.centers[0, 0] = 1.0
     assert scenario.rows == ((0.5, 0.5, 0.5, 0.55),)
+
+
+def test_layout_batch_take_selects_robots():
+    layouts = ClutterGenerator().sample_batch(np.random.default_rng(0), 5)
+    rows = np.array([3, 1])
+    taken = layouts.take(rows)
+    for name in ("goals", "centers", "safety_distances", "release_distances"):
+        np.testing.assert_array_equal(getattr(taken, name), getattr(layouts, name)[rows])
+    assert taken.scenario(0) == layouts.scenario(3)

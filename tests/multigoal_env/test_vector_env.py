@@ -9,7 +9,7 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import multigoal_env
-from multigoal_env import MultigoalUnicycleVectorEnv, UniformDisturbance
+from multigoal_env import MultigoalUnicycleVectorEnv, UniformDisturbance, WorstCaseDisturbance
 
 ENV_IDS = list(multigoal_env.ENV_IDS)
 SINGLE_KEYS = (
@@ -192,19 +192,94 @@ def test_bad_parameters(kwargs, message):
 @pytest.mark.parametrize(
     ("options", "message"),
     [
-        ({"state": np.zeros((3, 2))}, 'Expected `options["state"]` to be finite, of shape (2, 3)'),
+        (
+            {"state": np.zeros((3, 2))},
+            'Expected `options["state"]` to be one (x, y, theta) per robot reset, of shape (2, 3)',
+        ),
+        (
+            {"state": [[2.0, 0.0, 0.0], [1.0, math.inf, 0.0]]},
+            'Expected `options["state"]` to be finite, actually: [[2.0, 0.0, 0.0], [1.0, inf, 0.0]]',
+        ),
         (
             {"state": np.array([[2.0, 0.0, 0.0], [0.5, 0.6, 0.0]])},
-            'Expected `options["state"]` outside every safety disk, actually: robot 1',
+            'Expected `options["state"]` outside every safety disk, actually: robot 1 at [0.5, 0.6, 0.0] '
+            "is inside that of obstacle 0 (rho = 0.5), at distance 0.1 of its centre",
         ),
-        ({"reset_mask": [1, 0]}, "Expected `reset_mask` to be a bool array of shape (2,)"),
+        (
+            {"state": np.array([[0.5, 0.6, 0.0]]), "reset_mask": np.array([False, True])},
+            'Expected `options["state"]` outside every safety disk, actually: robot 1 at [0.5, 0.6, 0.0]',
+        ),
+        ({"reset_mask": [1, 0]}, "Expected `reset_mask` to be a bool array of shape (2,), actually: [1, 0]"),
         ({"start": 1}, "Unknown reset option(s) ['start']; known options: ['state', 'reset_mask']"),
+        ("state", "Expected `options` to be a dict or None, actually: 'state'"),
     ],
 )
 def test_bad_reset_options(options, message):
     vec = MultigoalUnicycleVectorEnv(2)
     with pytest.raises(ValueError, match=re.escape(message)):
         vec.reset(seed=0, options=options)
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"start": 1},
+        {"reset_mask": np.array([True, False, True])},
+        {"state": np.zeros((3, 2))},
+        {"state": np.array([[2.0, 0.0, 0.0], [0.5, 0.6, 0.0]])},  # inside a disk: found after the draw
+    ],
+)
+def test_bad_reset_options_leave_every_robot_unchanged(options):
+    vec = MultigoalUnicycleVectorEnv(2, scenario="paper", disturbance=UniformDisturbance(0.1, 0.1))
+    vec.reset(seed=0)
+    vec.step(np.full((2, 2), 0.5))
+    states, steps, layouts = vec.states.copy(), vec.steps.copy(), vec.layouts
+    outputs = [value.copy() for value in vec.outputs]
+    generator = vec.np_random.bit_generator.state
+    with pytest.raises(ValueError):
+        vec.reset(options=options)
+    np.testing.assert_array_equal(vec.states, states)
+    np.testing.assert_array_equal(vec.steps, steps)
+    assert vec.layouts is layouts
+    for before, after in zip(outputs, vec.outputs):
+        np.testing.assert_array_equal(before, after)
+    if "state" not in options or options["state"].shape != (2, 3):  # rejected before any draw
+        assert vec.np_random.bit_generator.state == generator
+
+
+def test_step_and_outputs_before_reset_need_a_reset():
+    vec = MultigoalUnicycleVectorEnv(2)
+    with pytest.raises(gym.error.ResetNeeded, match=re.escape("Call reset() before step()")):
+        vec.step(np.zeros((2, 2)))
+    with pytest.raises(gym.error.ResetNeeded, match=re.escape("Call reset() before reading the outputs")):
+        _ = vec.outputs
+
+
+def test_parameters_are_the_single_envs():
+    vec = MultigoalUnicycleVectorEnv(2, n_observed_obstacles=5, observation_range=7.0, dt=0.1)
+    single = multigoal_env.MultigoalUnicycleEnv(n_observed_obstacles=5, observation_range=7.0, dt=0.1)
+    assert vec.config == single.config
+    assert (vec.n_observed_obstacles, vec.observation_range, vec.dt) == (5, 7.0, 0.1)
+    assert vec.single_observation_space == single.observation_space
+    assert vec.single_action_space == single.action_space
+    assert not hasattr(vec, "single_env")
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_worst_case_disturbance_agrees_robot_by_robot(env_id):
+    n, seed, model = 4, 11, WorstCaseDisturbance(speed=0.3, turn_rate=1.0)
+    vec = gym.make_vec(env_id, num_envs=n, disturbance=model, autoreset_mode=AutoresetMode.DISABLED)
+    singles = [gym.make(env_id, disturbance=model).unwrapped for _ in range(n)]
+    vec.reset(seed=seed)
+    for i, env in enumerate(singles):
+        env.reset(seed=seed + i)
+    actions = np.random.default_rng(3).uniform(-1, 1, (40, n, 2))
+    for k in range(40):
+        vec.step(actions[k])
+        for i, env in enumerate(singles):
+            env.step(actions[k, i])
+    for i, env in enumerate(singles):
+        np.testing.assert_allclose(vec.states[i], env.state, atol=1e-9)
 
 
 def test_info_masks_and_reward_terms():
