@@ -19,7 +19,7 @@ __all__ = ["ObstacleAvoider", "obstacle_avoider_law", "outward_target", "target_
 _TINY = 1e-12
 
 
-def target_point(a: Point, goal: Point, center: Point, distance: Any) -> Point:
+def target_point(a: Point, goal: Point, center: Point, distance: Any, *, flip: Any = False) -> Point:
     r"""The target point B for the activation point A, elementwise (floats or arrays).
 
     B lies on the circle about the goal through A (so the chord A→B never increases ``y1``), at
@@ -42,6 +42,8 @@ def target_point(a: Point, goal: Point, center: Point, distance: Any) -> Point:
     :param goal: the goal g [m].
     :param center: the obstacle centre c [m].
     :param distance: the distance of B from c [m].
+    :param flip: take the intersection on the *other* side of the line goal–c (for a layout where
+        A's side is blocked by another obstacle); a bool or a bool array.
     """
     (a_x, a_y), (goal_x, goal_y), (c_x, c_y) = a, goal, center
     ops = ops_for(a_x, a_y, goal_x, goal_y, c_x, c_y, distance)
@@ -53,6 +55,7 @@ def target_point(a: Point, goal: Point, center: Point, distance: Any) -> Point:
     a = ops.clip((r * r - distance * distance + d * d) / (2.0 * d), -r, r)
     h = ops.sqrt(ops.maximum((r - a) * (r + a), 0.0))
     side = ops.where(u_x * rel_y - u_y * rel_x >= 0.0, 1.0, -1.0)
+    side = ops.where(flip, -side, side)
     return goal_x + a * u_x - side * h * u_y, goal_y + a * u_y + side * h * u_x
 
 
@@ -92,7 +95,15 @@ def outward_target(a: Point, center: Point, b: Point, distance: Any, *, min_angl
 
 
 def obstacle_avoider_law(
-    pose: Pose, center: Point, activation: Point, target: Point, *, k2: float, epsilon: float
+    pose: Pose,
+    center: Point,
+    activation: Point,
+    target: Point,
+    *,
+    k2: float,
+    epsilon: float,
+    exit_center: Point | None = None,
+    in_release_set: Any = True,
 ) -> tuple[Any, Any]:
     """The avoidance law towards the latched B, elementwise. See :class:`ObstacleAvoider`.
 
@@ -102,18 +113,39 @@ def obstacle_avoider_law(
     :param target: the target point B [m].
     :param k2: gain :math:`k_2` [1/s].
     :param epsilon: :math:`\\varepsilon`, the heading tolerance as a fraction of π.
+    :param exit_center: the centre of the release disk the robot is in (the one of least
+        :math:`|p - c_k| - R_k`), for the push-out past B; the latched centre by default.
+    :param in_release_set: whether the robot is in X1 (every :math:`|p - c_k| \\ge R_k`).
     """
     (x, y, theta), (c_x, c_y), (a_x, a_y), (b_x, b_y) = pose, center, activation, target
-    ops = ops_for(x, y, theta, c_x, c_y, a_x, a_y, b_x, b_y)
+    e_x, e_y = center if exit_center is None else exit_center
+    ops = ops_for(x, y, theta, c_x, c_y, a_x, a_y, b_x, b_y, e_x, e_y, in_release_set)
+    tolerance = epsilon * math.pi
     to_b_x, to_b_y = b_x - x, b_y - y
     alpha = ops.wrap(ops.atan2(to_b_y, to_b_x) - theta)
     # Not yet past the line through B perpendicular to A→B: still on the way to B.
     en_route = to_b_x * (b_x - a_x) + to_b_y * (b_y - a_y) > 0.0
-    aligned = abs(alpha) <= epsilon * math.pi
-    v = ops.where(aligned & en_route, ops.hypot(x - c_x, y - c_y), 0.0)
-    feed_forward = ops.sin(alpha) * v / ops.maximum(ops.hypot(to_b_x, to_b_y), _TINY)
-    omega = ops.where(en_route, k2 * alpha + feed_forward, 0.0)
+    v_b = ops.where(abs(alpha) <= tolerance, ops.hypot(x - c_x, y - c_y), 0.0)
+    omega_b = k2 * alpha + ops.sin(alpha) * v_b / ops.maximum(ops.hypot(to_b_x, to_b_y), _TINY)
+    # Past B: at rest in X1; outside it, straight out of the release disk the robot is in.
+    out_x, out_y = x - e_x, y - e_y
+    alpha_out = ops.wrap(ops.atan2(out_y, out_x) - theta)
+    v_out = ops.where(abs(alpha_out) <= tolerance, ops.hypot(out_x, out_y), 0.0)
+    push = in_release_set ^ True
+    v = ops.where(en_route, v_b, ops.where(push, v_out, 0.0))
+    omega = ops.where(en_route, omega_b, ops.where(push, k2 * alpha_out, 0.0))
     return v, omega
+
+
+def _segment_distance(p: Point, q: Point, c: Point) -> Any:
+    """The distance from ``c`` to the segment ``p``–``q``, elementwise."""
+    (p_x, p_y), (q_x, q_y), (c_x, c_y) = p, q, c
+    ops = ops_for(p_x, p_y, q_x, q_y, c_x, c_y)
+    u_x, u_y = q_x - p_x, q_y - p_y
+    w_x, w_y = c_x - p_x, c_y - p_y
+    length2 = u_x * u_x + u_y * u_y
+    t = ops.clip((w_x * u_x + w_y * u_y) / ops.maximum(length2, _TINY), 0.0, 1.0)
+    return ops.hypot(w_x - t * u_x, w_y - t * u_y)
 
 
 class ObstacleAvoider(AnalyticPolicy):
@@ -143,12 +175,21 @@ class ObstacleAvoider(AnalyticPolicy):
       :math:`\sin(\alpha)\sqrt{(x_B - x)^2 + (y_B - y)^2}\, y_2^{-1}`; its own
       :math:`\alpha`-dynamics need :math:`\sin(\alpha)\, v / |B - p|` for
       :math:`\dot\alpha = -k_2\alpha`. This class implements the derived term.
-    * **No livelock at B.** The paper puts B exactly on the release circle, where rounding can
-      leave the robot a hair inside it, never in X1, circling B for ever. Here B lies a margin
-      :math:`m` beyond (``margin`` times :math:`R - ρ`), and once the robot has crossed the line
-      through B perpendicular to A→B it stops (:math:`v = \omega = 0`), in X1, until the supervisor
-      hands control back. An activation point already beyond :math:`R` (predictive triggering,
+    * **No livelock at B, and every activation ends in X1.** The paper puts B exactly on the
+      release circle, where rounding can leave the robot a hair inside it, never in X1, circling
+      B for ever. Here B lies a margin :math:`m` beyond (``margin`` times :math:`R - ρ`). Once the
+      robot has crossed the line through B perpendicular to A→B it rests if it is in X1, and
+      otherwise (a last step that curved back inside R under ω saturation, a disturbance, a
+      large ``dt``) drives straight out of the release disk it is in (the one of least
+      :math:`|p - c_k| - R_k`; release disks are disjoint, so there is at most one), with the
+      same speed law and :math:`\omega = k_2 \alpha_{out}`, until it is in X1. It never rests
+      outside X1. An activation point already beyond :math:`R` (predictive triggering,
       disturbances) gets B beyond A, so that every activation moves the robot outwards.
+    * **Every obstacle is seen.** If the segment A→B passes through the release disk of another
+      obstacle (a tight layout, where the paper's construction does not apply), B is taken on the
+      other side of the line goal–c, and if that is blocked too, straight out from c at
+      :math:`R^*` (condition (15) then gives way to safety). The certificate of
+      :mod:`wrappers.certificate` checks every step the avoider takes, whatever B is.
     * **Singular points.** :math:`|B - p| \to 0` is floored in the feed-forward term; on the line
       goal–c (the paper's footnote 3) B is taken on the left; with no obstacle the law is
       :math:`(0, 0)`. Outputs are finite everywhere.
@@ -242,23 +283,49 @@ class ObstacleAvoider(AnalyticPolicy):
     def _latch_rows(
         self, x: Any, y: Any, goal: Any, centers: Any, rho: Any, big_r: Any, clearances: Any
     ) -> np.ndarray:
-        """Latch rows ``(c_x, c_y, A_x, A_y, B_x, B_y, active)`` for robots at ``(x, y)``."""
+        """Latch rows ``(c_x, c_y, A_x, A_y, B_x, B_y, active)`` for robots at ``(x, y)``.
+
+        B is the paper's (turned outwards if need be) unless the segment A→B passes through the
+        release disk of another obstacle; then the intersection on the other side of the line
+        goal–c, and if that is blocked too, the point straight out from c at :math:`R^*`.
+        """
         if centers.shape[1] == 0:  # no obstacle at all: an inactive latch (the law then rests)
             zero = np.zeros_like(x)
             return np.stack([zero, zero, x, y, x, y, zero], axis=-1)
-        if centers.shape[1] == 1:  # one obstacle: nothing to choose
-            c, r, br = centers[:, 0], rho[:, 0], big_r[:, 0]
-        else:
-            pick = np.argmin(clearances, axis=-1)
-            rows = np.arange(len(pick))
-            c, r, br = centers[rows, pick], rho[rows, pick], big_r[rows, pick]
+        rows = np.arange(len(x))
+        pick = np.zeros(len(x), dtype=np.intp) if centers.shape[1] == 1 else np.argmin(clearances, axis=-1)
+        c, r, br = centers[rows, pick], rho[rows, pick], big_r[rows, pick]
         active = r > 0.0
         distance = np.hypot(x - c[:, 0], y - c[:, 1])
         target = self.target_distance(distance, r, br)
-        a, center = (x, y), (c[:, 0], c[:, 1])
-        b = target_point(a, (goal[..., 0], goal[..., 1]), center, target)
-        b_x, b_y = outward_target(a, center, b, target, min_angle=self.min_angle)
+        a, center, goal_xy = (x, y), (c[:, 0], c[:, 1]), (goal[..., 0], goal[..., 1])
+        b_x, b_y = self._outward(a, center, target_point(a, goal_xy, center, target), target)
+        if centers.shape[1] > 1:
+            others = (rho > 0.0) & (np.arange(centers.shape[1]) != pick[:, None])
+            blocked = self._blocked(a, (b_x, b_y), centers, big_r, others)
+            if blocked.any():
+                m_x, m_y = self._outward(
+                    a, center, target_point(a, goal_xy, center, target, flip=True), target
+                )
+                scale = target / np.maximum(distance, _TINY)
+                r_x, r_y = c[:, 0] + (x - c[:, 0]) * scale, c[:, 1] + (y - c[:, 1]) * scale
+                mirror_blocked = self._blocked(a, (m_x, m_y), centers, big_r, others)
+                b_x = np.where(blocked, np.where(mirror_blocked, r_x, m_x), b_x)
+                b_y = np.where(blocked, np.where(mirror_blocked, r_y, m_y), b_y)
         return np.stack([c[:, 0], c[:, 1], x, y, b_x, b_y, active], axis=-1)
+
+    def _outward(self, a: Point, center: Point, b: Point, target: Any) -> Point:
+        return outward_target(a, center, b, target, min_angle=self.min_angle)
+
+    @staticmethod
+    def _blocked(
+        a: Point, b: Point, centers: np.ndarray, big_r: np.ndarray, others: np.ndarray
+    ) -> np.ndarray:
+        """Whether the segment A→B enters the release disk of one of the ``others``."""
+        a_x, a_y = a[0][:, None], a[1][:, None]
+        b_x, b_y = b[0][:, None], b[1][:, None]
+        gap = _segment_distance((a_x, a_y), (b_x, b_y), (centers[..., 0], centers[..., 1])) - big_r
+        return np.any(others & (gap < 0.0), axis=-1)
 
     def latch_batch(self, states: np.ndarray, layouts: Any, trigger_states: np.ndarray) -> np.ndarray:
         """Latch rows for a batch: robot ``i`` at ``states[i]`` in ``layouts`` row ``i``.
@@ -275,12 +342,35 @@ class ObstacleAvoider(AnalyticPolicy):
             states[:, 0], states[:, 1], layouts.goals, centers, rho, layouts.release_distances, clearance
         )
 
-    def act_batch(self, states: np.ndarray, latch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(v, ω)`` arrays for robots at ``states`` ``(n, 3)`` with latch rows ``(n, 7)``."""
+    def act_batch(
+        self, states: np.ndarray, latch: np.ndarray, layouts: Any = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(v, ω)`` arrays for robots at ``states`` ``(n, 3)`` with latch rows ``(n, 7)``.
+
+        ``layouts`` (the robots' :class:`~multigoal_env.scenario.LayoutBatch`) tells, past B,
+        whether a robot is in X1 and out of which release disk to push it; without it, the
+        latched obstacle's release distance is assumed reached past B (the paper's stop).
+        """
         c_x, c_y, a_x, a_y, b_x, b_y, active = latch.T
         pose = (states[:, 0], states[:, 1], states[:, 2])
+        exit_center, in_x1 = (c_x, c_y), True
+        if layouts is not None and layouts.centers.shape[1]:
+            centers = layouts.centers
+            margin = np.hypot(centers[..., 0] - pose[0][:, None], centers[..., 1] - pose[1][:, None])
+            margin = np.where(layouts.safety_distances > 0.0, margin - layouts.release_distances, np.inf)
+            worst = np.argmin(margin, axis=-1)
+            rows = np.arange(len(worst))
+            in_x1 = margin[rows, worst] >= 0.0
+            exit_center = (centers[rows, worst, 0], centers[rows, worst, 1])
         v, omega = obstacle_avoider_law(
-            pose, (c_x, c_y), (a_x, a_y), (b_x, b_y), k2=self.k2, epsilon=self.epsilon
+            pose,
+            (c_x, c_y),
+            (a_x, a_y),
+            (b_x, b_y),
+            k2=self.k2,
+            epsilon=self.epsilon,
+            exit_center=exit_center,
+            in_release_set=in_x1,
         )
         return np.where(active > 0.0, v, 0.0), np.where(active > 0.0, omega, 0.0)
 
@@ -304,9 +394,21 @@ class ObstacleAvoider(AnalyticPolicy):
         c_x, c_y, a_x, a_y, b_x, b_y, active = self._latch[0].tolist()
         if not active:
             return 0.0, 0.0
-        pose = (float(state[0]), float(state[1]), float(state[2]))
+        x, y = float(state[0]), float(state[1])
+        exit_center, margin = (c_x, c_y), math.inf
+        for e_x, e_y, _, big_r in scenario.rows:
+            value = math.hypot(x - e_x, y - e_y) - big_r
+            if value < margin:
+                exit_center, margin = (e_x, e_y), value
         return obstacle_avoider_law(
-            pose, (c_x, c_y), (a_x, a_y), (b_x, b_y), k2=self.k2, epsilon=self.epsilon
+            (x, y, float(state[2])),
+            (c_x, c_y),
+            (a_x, a_y),
+            (b_x, b_y),
+            k2=self.k2,
+            epsilon=self.epsilon,
+            exit_center=exit_center,
+            in_release_set=margin >= 0.0,
         )
 
     def _act_observed(self, observed: ObservedState, episode_start: np.ndarray | None) -> tuple[Any, Any]:
@@ -328,7 +430,14 @@ class ObstacleAvoider(AnalyticPolicy):
             else:
                 starts = np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (n,))
                 self._latch = np.where(starts[:, None], fresh, self._latch)
-        v, omega = self.act_batch(states, self._latch)
+        layout = observed.layout
+        layouts = LayoutBatch(
+            np.zeros((n, 2)),
+            np.asarray(layout.centers).reshape(n, -1, 2),
+            np.asarray(layout.safety_distances).reshape(n, -1),
+            np.asarray(layout.release_distances).reshape(n, -1),
+        )
+        v, omega = self.act_batch(states, self._latch, layouts)
         if np.ndim(observed.state) == 1:
             return v[0], omega[0]
         return v, omega

@@ -65,6 +65,7 @@ def evaluate(
     supervised: bool = False,
     trigger: str = "predictive",
     dwell_time: float | None = None,
+    disturbance_bound: Any = "env",
     disturbance: Disturbance | None = None,
     max_episode_steps: int = 600,
     batch_size: int = 1024,
@@ -81,6 +82,8 @@ def evaluate(
     :param supervised: run under :class:`wrappers.VectorSupervisorWrapper`.
     :param trigger: the supervisor's trigger (``supervised`` only).
     :param dwell_time: the supervisor's ``τ_D`` [s], or None for the derived one.
+    :param disturbance_bound: the bound the supervisor's certificate guards against
+        (:class:`wrappers.SupervisorWrapper`): ``"env"``, ``0`` or ``(D_v, D_ω)``.
     :param disturbance: the input disturbance, or None.
     :param max_episode_steps: the time limit [steps].
     :param batch_size: episodes run side by side.
@@ -103,7 +106,9 @@ def evaluate(
             **(env_kwargs or {}),
         )
         if supervised:
-            env = VectorSupervisorWrapper(env, dwell_time=dwell_time, trigger=trigger)
+            env = VectorSupervisorWrapper(
+                env, dwell_time=dwell_time, trigger=trigger, disturbance_bound=disturbance_bound
+            )
         keep = max(0, min(record - first, n))
         stats, batch_paths, batch_modes = _run_batch(env, policy, seed + first, keep)
         parts.append(stats)

@@ -32,6 +32,7 @@ __all__ = [
     "episode_seed",
     "make_policy",
     "run_cell",
+    "supervisor_options",
 ]
 
 POLICIES: dict[str, str] = {
@@ -41,8 +42,23 @@ POLICIES: dict[str, str] = {
     "random": "uniform random actions",
     "adversarial": "full speed at the nearest obstacle",
 }
-SUPERVISION = ("none", "reactive", "predictive")
-"""``none``: the policy alone; else the supervisor with that trigger."""
+SUPERVISION = ("none", "reactive", "predictive", "robust")
+"""``none``: the policy alone; ``reactive``: the paper's rule, unchecked; ``predictive``: every
+applied step certified against the nominal model (``disturbance_bound=0``); ``robust``: certified
+against the environment's declared disturbance bound (the default, ``disturbance_bound="env"``)."""
+
+
+def supervisor_options(supervision: str) -> dict[str, Any]:
+    """The :class:`wrappers.SupervisorWrapper` keywords of a :data:`SUPERVISION` variant."""
+    if supervision == "reactive":
+        return {"trigger": "reactive"}
+    if supervision == "predictive":
+        return {"trigger": "predictive", "disturbance_bound": 0}
+    if supervision == "robust":
+        return {"trigger": "predictive", "disturbance_bound": "env"}
+    raise ValueError(f"Expected a supervised variant of {SUPERVISION}, actually: {supervision!r}")
+
+
 TRAJECTORIES_PER_CELL = 12
 """Paths kept per cell of the paper scenario, for the overlay plot."""
 
@@ -160,7 +176,7 @@ def run_cell(cell: Cell, *, episodes: int, seed: int) -> CellResult:
         episodes=episodes,
         seed=episode_seed(seed),
         supervised=cell.supervision != "none",
-        trigger="reactive" if cell.supervision == "reactive" else "predictive",
+        **(supervisor_options(cell.supervision) if cell.supervision != "none" else {}),
         disturbance=disturbance,
         record=TRAJECTORIES_PER_CELL if cell.scenario == "paper" else 0,
     )

@@ -18,7 +18,7 @@ from typing import Any
 from agents import GoalStabilizer
 from agents.metrics import Summary
 from agents.rollout import evaluate
-from benchmarks.cells import episode_seed
+from benchmarks.cells import episode_seed, supervisor_options
 from multigoal_env import ConstantBiasDisturbance, UniformDisturbance
 
 __all__ = ["DEFAULT_LEVELS", "MODELS", "SETTLE_STEPS", "SweepPoint", "sweep", "where_the_shield_breaks"]
@@ -53,7 +53,7 @@ def sweep(
     levels: Sequence[float],
     *,
     models: Sequence[str] = tuple(MODELS),
-    triggers: Sequence[str] = ("predictive", "reactive"),
+    triggers: Sequence[str] = ("robust", "predictive", "reactive"),
     scenario: str = "paper",
     episodes: int = 200,
     seed: int = 0,
@@ -62,7 +62,7 @@ def sweep(
 
     :param levels: the bounds ``D`` [m/s, rad/s]; 0 runs without disturbance.
     :param models: the disturbance models, from :data:`MODELS`.
-    :param triggers: the supervisor's triggers.
+    :param triggers: the supervised variants (:data:`benchmarks.cells.SUPERVISION`).
     :param scenario: the scenario name.
     :param episodes: episodes per point.
     :param seed: the benchmark's seed (:func:`benchmarks.cells.episode_seed`).
@@ -78,7 +78,7 @@ def sweep(
                     episodes=episodes,
                     seed=episode_seed(seed),
                     supervised=True,
-                    trigger=trigger,
+                    **supervisor_options(trigger),
                     disturbance=disturbance,
                     max_episode_steps=SETTLE_STEPS,
                     env_kwargs={"goal_tolerance": 1e-6},

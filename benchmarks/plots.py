@@ -39,7 +39,12 @@ __all__ = [
     "write_paper_figures",
 ]
 
-SUPERVISION_COLOURS = {"none": "#7f7f7f", "reactive": "#e8701a", "predictive": "#1f5fbf"}
+SUPERVISION_COLOURS = {
+    "none": "#7f7f7f",
+    "reactive": "#e8701a",
+    "predictive": "#1f5fbf",
+    "robust": "#2ca02c",
+}
 MODE_COLOURS = {1: "#1f5fbf", 2: "#e8701a"}
 """The supervisor's modes: 1 (the nominal policy) blue, 2 (the safe controller) orange."""
 
@@ -93,7 +98,7 @@ def plot_failure_rates(path: Path, results: Sequence[CellResult], *, disturbance
                     continue
                 rate = match[0].summary.failure
                 low, high = rate.interval
-                xs.append(i + (j - 1) * width)
+                xs.append(i + (j - (len(SUPERVISION) - 1) / 2) * width)
                 values.append(rate.value)
                 errors[0].append(rate.value - low)
                 errors[1].append(high - rate.value)
@@ -230,7 +235,7 @@ def plot_sweep(path: Path, points: Sequence[SweepPoint], *, scenario: str) -> Pa
     plt = pyplot()
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
-    styles = {"predictive": "-", "reactive": "--"}
+    styles = {"robust": "-", "predictive": "-.", "reactive": "--"}
     colours = {"uniform": "#1f5fbf", "bias": "#c0392b"}
     for model, trigger in sorted({(p.model, p.trigger) for p in points}):
         series = sorted(

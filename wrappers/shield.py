@@ -34,8 +34,8 @@ import numpy as np
 
 from multigoal_env.action import read_action
 from multigoal_env.mathops import ops_for
-from multigoal_env.outputs import batch_clearance, in_safe_set
 from multigoal_env.validation import non_negative
+from wrappers.certificate import StepCertificate, resolve_bound
 from wrappers.supervisor import NOMINAL, SAFE, transition
 
 __all__ = [
@@ -49,8 +49,13 @@ __all__ = [
     "ShieldCore",
     "ShieldSettings",
     "SinglePlant",
+    "check_no_action_transform",
     "check_safe_controller",
 ]
+
+CERTIFIED_SLACK = 1e-9
+"""[m] A step is certified when its slack is at least this: the certificate's arithmetic and the
+environment's agree to far better, so that a certified step is never counted as a violation."""
 
 TRIGGERS = ("predictive", "reactive")
 """``"predictive"``: also switch when the nominal action would leave X2 within the step;
@@ -58,7 +63,7 @@ TRIGGERS = ("predictive", "reactive")
 
 INFO_KEYS = ("supervisor_mode", "overridden", "switches", "switch_count", "dwell_time")
 """What a supervisor wrapper adds to ``info`` on every reset and step."""
-STEP_INFO_KEYS = (*INFO_KEYS, "nominal_action", "applied_action")
+STEP_INFO_KEYS = (*INFO_KEYS, "nominal_action", "applied_action", "certified", "fallback")
 """What it adds on every step."""
 
 
@@ -84,13 +89,15 @@ class BatchSafeController(SafeController, Protocol):
     """A :class:`SafeController` that also acts for a batch of robots (the vector wrapper's).
 
     ``latch_batch(states, layouts, trigger_states)`` returns one latch row per robot,
-    ``act_batch(states, latch)`` the inputs ``(v, ω)`` as arrays, ``dwell_times(layouts)`` one
+    ``act_batch(states, latch, layouts)`` the inputs ``(v, ω)`` as arrays, ``dwell_times(layouts)`` one
     :math:`\\tau_D` per layout.
     """
 
     def latch_batch(self, states: np.ndarray, layouts: Any, trigger_states: np.ndarray) -> np.ndarray: ...
 
-    def act_batch(self, states: np.ndarray, latch: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+    def act_batch(
+        self, states: np.ndarray, latch: np.ndarray, layouts: Any
+    ) -> tuple[np.ndarray, np.ndarray]: ...
 
     def dwell_times(self, layouts: Any) -> np.ndarray: ...
 
@@ -117,6 +124,26 @@ def check_safe_controller(controller: Any, *, batched: bool) -> Any:
     return controller
 
 
+def check_no_action_transform(env: Any, *, wrapper: str) -> None:
+    """``TypeError`` if an action wrapper stands between the shield and the base environment.
+
+    The shield predicts the step that the base environment takes under the action it hands
+    down; a wrapper in between that changes the action (``RescaleAction``, ``ClipAction``, any
+    ``gymnasium.ActionWrapper``) would make it certify one action while another is applied.
+    """
+    import gymnasium as gym
+
+    layer = env
+    while layer is not layer.unwrapped:
+        if isinstance(layer, (gym.ActionWrapper, gym.vector.VectorActionWrapper)):
+            raise TypeError(
+                f"{wrapper} must see the actions its environment applies, but {type(layer).__name__} "
+                "transforms them on the way down; wrap the shield inside it instead, e.g. "
+                f"{type(layer).__name__}({wrapper}(env), ...)"
+            )
+        layer = layer.env
+
+
 @dataclass(frozen=True)
 class ShieldSettings:
     """What every supervisor wrapper takes, validated once.
@@ -124,11 +151,15 @@ class ShieldSettings:
     :param trigger: ``"predictive"`` or ``"reactive"`` (:data:`TRIGGERS`).
     :param dwell_time: :math:`\\tau_D` [s], or None for the safe controller's, derived per layout.
     :param override_penalty: subtracted from the reward on overridden steps.
+    :param disturbance_bound: what the certificate guards against: ``"env"`` (the environment's
+        own disturbance bound, zero without one), ``0`` (the nominal model) or ``(D_v, D_ω)``
+        (:func:`wrappers.certificate.resolve_bound`).
     """
 
     trigger: str = "predictive"
     dwell_time: float | None = None
     override_penalty: float = 0.0
+    disturbance_bound: Any = "env"
 
     def __post_init__(self) -> None:
         if self.trigger not in TRIGGERS:
@@ -136,6 +167,17 @@ class ShieldSettings:
         object.__setattr__(self, "override_penalty", non_negative("override_penalty", self.override_penalty))
         if self.dwell_time is not None:
             object.__setattr__(self, "dwell_time", non_negative("dwell_time", self.dwell_time))
+        resolve_bound(self.disturbance_bound, None)  # validated here; resolved against the env
+
+    def certificate(self, base: Any) -> StepCertificate:
+        """The step certificate for the environment ``base`` (its period, actuators, disturbance)."""
+        scaling = base.action_scaling
+        return StepCertificate(
+            dt=base.dt,
+            max_speed=scaling.max_speed,
+            max_turn_rate=scaling.max_turn_rate,
+            bound=resolve_bound(self.disturbance_bound, base.disturbance),
+        )
 
     @property
     def predictive(self) -> bool:
@@ -145,9 +187,18 @@ class ShieldSettings:
 class Decision:
     """What the core decided for one step (floats and bools, or arrays of them)."""
 
-    __slots__ = ("applied", "mode", "nominal", "overridden", "switches")
+    __slots__ = ("applied", "certified", "fallback", "mode", "nominal", "overridden", "switches")
 
-    def __init__(self, nominal: Any, applied: Any, mode: Any, overridden: Any, switches: Any) -> None:
+    def __init__(
+        self,
+        nominal: Any,
+        applied: Any,
+        mode: Any,
+        overridden: Any,
+        switches: Any,
+        certified: Any,
+        fallback: Any,
+    ) -> None:
         self.nominal = nominal
         """The nominal action as the environment would apply it (clipped, action dtype)."""
         self.applied = applied
@@ -158,6 +209,10 @@ class Decision:
         """The safe controller acted."""
         self.switches = switches
         """Switches decided at this step: 0, 1 or 2 (a release and a new activation)."""
+        self.certified = certified
+        """The applied action passed the step certificate (always, unless no action could)."""
+        self.fallback = fallback
+        """The certificate's fallback replaced the safe controller's action."""
 
 
 class SinglePlant:
@@ -165,10 +220,12 @@ class SinglePlant:
 
     batched = False
 
-    def __init__(self, base: Any, controller: SafeController) -> None:
+    def __init__(self, base: Any, controller: SafeController, certificate: StepCertificate) -> None:
         self.base = base
         self.controller = controller
+        self.certificate = certificate
         self.dtype = base.action_space.dtype
+        self.scaling = base.action_scaling
 
     def zeros(self, dtype: type = float) -> Any:
         return dtype(0)
@@ -176,11 +233,20 @@ class SinglePlant:
     def read(self, action: Any) -> np.ndarray:
         return np.array(read_action(action), dtype=self.dtype)
 
-    def look_ahead(self, nominal: np.ndarray) -> tuple[bool, Any]:
-        """Whether the step under ``nominal`` ends outside X2, and the predicted state."""
+    def certified(self, action: np.ndarray) -> bool:
+        """Whether the step under ``action`` (as the environment applies it) is certified."""
+        a0, a1 = action.tolist()
         base = self.base
-        predicted = base.predict_state(nominal)
-        return not base.outputs_at(predicted).in_x2, predicted
+        scaling = self.scaling
+        rows = base.scenario.rows
+        return (
+            self.certificate.slack(base.state, a0 * scaling.max_speed, a1 * scaling.max_turn_rate, rows)
+            >= 0.0
+        )
+
+    def look_ahead(self, nominal: np.ndarray) -> tuple[bool, Any]:
+        """Whether the step under ``nominal`` fails the certificate, and the predicted state."""
+        return not self.certified(nominal), self.base.predict_state(nominal)
 
     def dwell_time(self) -> float:
         return self.controller.dwell_time(self.base.scenario)
@@ -190,12 +256,23 @@ class SinglePlant:
             base = self.base
             self.controller.reset(base.state, base.scenario, trigger_state=trigger_states)
 
-    def act(self, safe: bool, nominal: np.ndarray) -> np.ndarray:
+    def act(self, safe: bool, nominal: np.ndarray) -> tuple[np.ndarray, bool, bool]:
+        """The applied action, whether it is certified, whether the fallback acted."""
         if not safe:
-            return nominal
+            return nominal, True, False
         base = self.base
-        v, omega = self.controller.act(base.state, base.scenario)
-        return base.action_scaling.to_action(v, omega)
+        action = self.scaling.to_action(*self.controller.act(base.state, base.scenario))
+        if not self.certify:
+            return action, True, False
+        if self.certified(action):
+            return action, True, False
+        action = self.scaling.to_action(*self.certificate.fallback(base.state, base.scenario.rows))
+        if self.certified(action):
+            return action, True, True
+        stop = np.zeros(2, dtype=self.dtype)
+        if self.certificate.stop_is_safe or self.certified(stop):
+            return stop, True, True
+        return action, False, True
 
 
 class BatchPlant:
@@ -203,12 +280,14 @@ class BatchPlant:
 
     batched = True
 
-    def __init__(self, base: Any, controller: BatchSafeController) -> None:
+    def __init__(self, base: Any, controller: BatchSafeController, certificate: StepCertificate) -> None:
         self.base = base
         self.controller = controller
-        self.latch_rows = np.zeros((base.num_envs, 7))
-        """Per robot: the safe controller's latch (obstacle, activation point A, target B, flag)."""
+        self.certificate = certificate
+        self.latch_rows: np.ndarray | None = None
+        """Per robot: the safe controller's latch (whatever rows its ``latch_batch`` returns)."""
         self.dtype = base.single_action_space.dtype
+        self.scaling = base.action_scaling
 
     def zeros(self, dtype: type = float) -> np.ndarray:
         return np.zeros(self.base.num_envs, dtype=dtype)
@@ -216,12 +295,21 @@ class BatchPlant:
     def read(self, actions: Any) -> np.ndarray:
         return self.base.read_actions(actions).astype(self.dtype)
 
+    def _slack(self, rows: np.ndarray | slice, actions: np.ndarray) -> np.ndarray:
+        base = self.base
+        wide = actions.astype(np.float64)
+        layouts = base.layouts if isinstance(rows, slice) else _subset(base.layouts, rows)
+        return self.certificate.slack_batch(
+            base.states[rows],
+            wide[:, 0] * self.scaling.max_speed,
+            wide[:, 1] * self.scaling.max_turn_rate,
+            layouts,
+        )
+
     def look_ahead(self, nominal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         base = self.base
         predicted = base.predict_states(nominal.astype(np.float64), validated=True)
-        layouts = base.layouts
-        clearance = batch_clearance(predicted[:, :2], layouts.centers, layouts.safety_distances)
-        return ~in_safe_set(clearance), predicted
+        return ~(self._slack(slice(None), nominal) >= CERTIFIED_SLACK), predicted
 
     def dwell_time(self) -> np.ndarray:
         return self.controller.dwell_times(self.base.layouts)
@@ -230,26 +318,53 @@ class BatchPlant:
         rows = np.flatnonzero(engaged)
         if len(rows):
             base = self.base
-            layouts = base.layouts
-            subset = type(layouts)(
-                layouts.goals[rows],
-                layouts.centers[rows],
-                layouts.safety_distances[rows],
-                layouts.release_distances[rows],
+            fresh = self.controller.latch_batch(
+                base.states[rows], _subset(base.layouts, rows), trigger_states[rows]
             )
-            self.latch_rows[rows] = self.controller.latch_batch(
-                base.states[rows], subset, trigger_states[rows]
-            )
+            if self.latch_rows is None or self.latch_rows.shape[1:] != fresh.shape[1:]:
+                self.latch_rows = np.zeros((base.num_envs, *fresh.shape[1:]))
+            self.latch_rows[rows] = fresh
 
-    def act(self, safe: np.ndarray, nominal: np.ndarray) -> np.ndarray:
+    def act(self, safe: np.ndarray, nominal: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        n = len(nominal)
+        certified = np.ones(n, dtype=bool)
+        fallback = np.zeros(n, dtype=bool)
         rows = np.flatnonzero(safe)
         if not len(rows):
-            return nominal
+            return nominal, certified, fallback
         base = self.base
-        v, omega = self.controller.act_batch(base.states[rows], self.latch_rows[rows])
+        states = base.states[rows]
+        v, omega = self.controller.act_batch(states, self.latch_rows[rows], _subset(base.layouts, rows))
         applied = nominal.copy()
-        applied[rows] = base.action_scaling.to_action(v, omega)
-        return applied
+        candidate = self.scaling.to_action(v, omega)
+        if self.certify:
+            ok = self._slack(rows, candidate) >= CERTIFIED_SLACK
+            if not ok.all():
+                bad = rows[~ok]
+                v, omega = self.certificate.fallback_batch(base.states[bad], _subset(base.layouts, bad))
+                retreat = self.scaling.to_action(v, omega)
+                retreat_ok = self._slack(bad, retreat) >= CERTIFIED_SLACK
+                stop = np.zeros_like(retreat)
+                if self.certificate.stop_is_safe:
+                    stop_ok = np.ones(len(bad), dtype=bool)
+                else:
+                    stop_ok = self._slack(bad, stop) >= CERTIFIED_SLACK
+                use_stop = ~retreat_ok & stop_ok
+                candidate[~ok] = np.where(use_stop[:, None], stop, retreat)
+                fallback[bad] = True
+                certified[bad] = retreat_ok | stop_ok
+        applied[rows] = candidate
+        return applied, certified, fallback
+
+
+def _subset(layouts: Any, rows: np.ndarray) -> Any:
+    """The layouts of ``rows`` of a :class:`~multigoal_env.scenario.LayoutBatch`."""
+    return type(layouts)(
+        layouts.goals[rows],
+        layouts.centers[rows],
+        layouts.safety_distances[rows],
+        layouts.release_distances[rows],
+    )
 
 
 class ShieldCore:
@@ -266,6 +381,7 @@ class ShieldCore:
     def __init__(self, plant: SinglePlant | BatchPlant, settings: ShieldSettings) -> None:
         self.plant = plant
         self.settings = settings
+        plant.certify = settings.predictive
         self.mode: Any = plant.zeros(int) + NOMINAL
         """The mode for the coming step: 1 nominal, 2 safe (per robot for a batch)."""
         self.switch_time: Any = plant.zeros()
@@ -320,8 +436,8 @@ class ShieldCore:
         self.switch_count = self.switch_count + step.switches
         plant.latch(step.engaged, trigger_states)
         overridden = step.mode == SAFE
-        applied = plant.act(overridden, nominal)
-        return Decision(nominal, applied, step.mode, overridden, step.switches)
+        applied, certified, fallback = plant.act(overridden, nominal)
+        return Decision(nominal, applied, step.mode, overridden, step.switches, certified, fallback)
 
     def info(self, *, switches: Any, overridden: Any) -> dict[str, Any]:
         """The :data:`INFO_KEYS` entries (copies of the core's arrays for a batch)."""
@@ -339,6 +455,8 @@ class ShieldCore:
         info["nominal_action"] = decision.nominal
         applied = decision.applied
         info["applied_action"] = applied.copy() if applied is decision.nominal else applied
+        info["certified"] = decision.certified
+        info["fallback"] = decision.fallback
         return info
 
     def penalise(self, reward: Any, overridden: Any) -> Any:

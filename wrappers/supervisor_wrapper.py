@@ -16,6 +16,7 @@ from wrappers.shield import (
     ShieldCore,
     ShieldSettings,
     SinglePlant,
+    check_no_action_transform,
     check_safe_controller,
 )
 
@@ -62,6 +63,7 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
         dwell_time: float | None = None,
         trigger: str = "predictive",
         override_penalty: float = 0.0,
+        disturbance_bound: Any = "env",
     ) -> None:
         RecordConstructorArgs.__init__(
             self,
@@ -69,20 +71,29 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
             dwell_time=dwell_time,
             trigger=trigger,
             override_penalty=override_penalty,
+            disturbance_bound=disturbance_bound,
         )
         gym.Wrapper.__init__(self, env)
         if not isinstance(env.unwrapped, MultigoalUnicycleEnv):
             raise TypeError(
                 f"SupervisorWrapper wraps a MultigoalUnicycleEnv, actually: {type(env.unwrapped).__name__}"
             )
-        settings = ShieldSettings(trigger=trigger, dwell_time=dwell_time, override_penalty=override_penalty)
+        check_no_action_transform(env, wrapper="SupervisorWrapper")
+        settings = ShieldSettings(
+            trigger=trigger,
+            dwell_time=dwell_time,
+            override_penalty=override_penalty,
+            disturbance_bound=disturbance_bound,
+        )
         if safe_controller is None:
             safe_controller = ObstacleAvoider()
         self.safe_controller = check_safe_controller(safe_controller, batched=False)
         self.trigger = settings.trigger
         self.override_penalty = settings.override_penalty
         self._base: MultigoalUnicycleEnv = env.unwrapped
-        self.core = ShieldCore(SinglePlant(self._base, self.safe_controller), settings)
+        self.core = ShieldCore(
+            SinglePlant(self._base, self.safe_controller, settings.certificate(self._base)), settings
+        )
         """The shield core: the mode, the clock and the decision (:mod:`wrappers.shield`)."""
 
     @property

@@ -9,7 +9,14 @@ from gymnasium.vector import VectorWrapper
 
 from agents.obstacle_avoider import ObstacleAvoider
 from multigoal_env.vector_env import MultigoalUnicycleVectorEnv
-from wrappers.shield import BatchPlant, BatchSafeController, ShieldCore, ShieldSettings, check_safe_controller
+from wrappers.shield import (
+    BatchPlant,
+    BatchSafeController,
+    ShieldCore,
+    ShieldSettings,
+    check_no_action_transform,
+    check_safe_controller,
+)
 
 __all__ = ["VectorSupervisorWrapper"]
 
@@ -40,6 +47,7 @@ class VectorSupervisorWrapper(VectorWrapper):
         dwell_time: float | None = None,
         trigger: str = "predictive",
         override_penalty: float = 0.0,
+        disturbance_bound: Any = "env",
     ) -> None:
         super().__init__(env)
         if not isinstance(env.unwrapped, MultigoalUnicycleVectorEnv):
@@ -47,14 +55,22 @@ class VectorSupervisorWrapper(VectorWrapper):
                 "VectorSupervisorWrapper wraps a MultigoalUnicycleVectorEnv, actually: "
                 f"{type(env.unwrapped).__name__}"
             )
-        settings = ShieldSettings(trigger=trigger, dwell_time=dwell_time, override_penalty=override_penalty)
+        check_no_action_transform(env, wrapper="VectorSupervisorWrapper")
+        settings = ShieldSettings(
+            trigger=trigger,
+            dwell_time=dwell_time,
+            override_penalty=override_penalty,
+            disturbance_bound=disturbance_bound,
+        )
         if safe_controller is None:
             safe_controller = ObstacleAvoider()
         self.safe_controller = check_safe_controller(safe_controller, batched=True)
         self.trigger = settings.trigger
         self.override_penalty = settings.override_penalty
         self._base: MultigoalUnicycleVectorEnv = env.unwrapped
-        self.core = ShieldCore(BatchPlant(self._base, self.safe_controller), settings)
+        self.core = ShieldCore(
+            BatchPlant(self._base, self.safe_controller, settings.certificate(self._base)), settings
+        )
         """The shield core, on arrays of one entry per robot (:mod:`wrappers.shield`)."""
         self._all = np.ones(self.num_envs, dtype=bool)
         self._all.flags.writeable = False

@@ -21,7 +21,7 @@ from benchmarks.reports import markdown_table
         ),
         (
             {"supervision": "eager"},
-            "Expected `supervision` in ('none', 'reactive', 'predictive'), actually: 'eager'",
+            "Expected `supervision` in ('none', 'reactive', 'predictive', 'robust'), actually: 'eager'",
         ),
         ({"scenario": "maze"}, "Unknown scenario 'maze'"),
         ({"disturbance": -0.1}, "Expected `disturbance` to be non-negative and finite, actually: -0.1"),
@@ -66,10 +66,10 @@ def run_cli(tmp_path, name, *extra):
 def test_the_command_end_to_end(tmp_path, capsys):
     out = run_cli(tmp_path, "a", "--workers", "1")
     printed = capsys.readouterr().out
-    assert printed.count("| paper |") == 2 * 2 * 3 and printed.count("| clutter |") == 12
+    assert printed.count("| paper |") == 2 * 2 * 4 and printed.count("| clutter |") == 16
     with open(out / "results.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
-    assert len(rows) == 24
+    assert len(rows) == 32
     assert {"success_rate", "failure_low", "failure_high", "max_violation_depth", "overridden_share"} <= rows[
         0
     ].keys()

@@ -31,7 +31,7 @@ def test_robustness_command_writes_its_plot(tmp_path, capsys):
     robustness.main(["--levels", "0", "0.3", "--episodes", "6", "--out", str(tmp_path)])
     assert is_png(tmp_path / "robustness.png")
     record = json.loads((tmp_path / "robustness.json").read_text())
-    assert len(record["points"]) == 2 * 2 * 2  # levels × models × triggers
+    assert len(record["points"]) == 2 * 2 * 3  # levels × models × shields (robust, predictive, reactive)
     assert "first violations at D = " in capsys.readouterr().out
 
 

@@ -105,6 +105,7 @@ def test_record_constructor_args_for_the_spec():
         "dwell_time": 0.3,
         "trigger": "reactive",
         "override_penalty": 0.5,
+        "disturbance_bound": "env",
     }
 
 

@@ -1,0 +1,139 @@
+"""The step certificate: what it accepts, what it refuses, and its fallback."""
+
+import math
+import re
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+import multigoal_env  # noqa: F401  (registers the ids)
+from multigoal_env import MultigoalUnicycleEnv, Obstacle, Scenario, UniformDisturbance, paper_scenario
+from multigoal_env.dynamics import flow
+from wrappers import SupervisorWrapper, VectorSupervisorWrapper
+from wrappers.certificate import DisturbanceBound, StepCertificate, resolve_bound
+
+PAPER = paper_scenario()
+ROWS = PAPER.rows
+angles = st.floats(-math.pi, math.pi, allow_nan=False)
+
+
+def certificate(dt=0.05, speed=0.0, turn_rate=0.0):
+    bound = DisturbanceBound(speed=speed, turn_rate=turn_rate)
+    return StepCertificate(dt=dt, max_speed=3.0, max_turn_rate=6 * math.pi, bound=bound)
+
+
+def test_a_step_that_crosses_a_disk_and_leaves_it_is_refused():
+    # At dt = 0.2 and 3 m/s the step is a 0.6 m chord; on the line 0.42 below the centre it
+    # starts and ends 0.516 from it (outside ρ = 0.5) and passes 0.42 from it (inside).
+    cert = certificate(dt=0.2)
+    start = (0.2, 0.08, 0.0)
+    end = flow(*start, 3.0, 0.0, 0.2)
+    assert math.dist(start[:2], (0.5, 0.5)) > 0.5 and math.dist(end[:2], (0.5, 0.5)) > 0.5
+    assert cert.slack(start, 3.0, 0.0, ROWS) == pytest.approx(0.42 - 0.5)
+    # The same step backwards, away from the disk, is certified.
+    assert cert.slack(start, -3.0, 0.0, ROWS) == pytest.approx(math.dist(start[:2], (0.5, 0.5)) - 0.5)
+
+
+@given(x=st.floats(-2, 3), y=st.floats(-2, 3), theta=angles, w=st.floats(-1, 1))
+def test_at_d_0_standing_still_is_certified_in_every_safe_state(x, y, theta, w):
+    assume(math.hypot(x - 0.5, y - 0.5) >= 0.5)
+    cert = certificate(dt=0.2)
+    assert cert.slack((x, y, theta), 0.0, w * 6 * math.pi, ROWS) >= 0.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(x=st.floats(-1.5, 2.5), y=st.floats(-1.5, 2.5), theta=angles, a0=st.floats(-1, 1), a1=st.floats(-1, 1))
+def test_a_certified_step_stays_out_for_every_disturbance_in_the_bound(x, y, theta, a0, a1):
+    d_v, d_w, dt = 0.5, 0.5, 0.05
+    cert = certificate(dt=dt, speed=d_v, turn_rate=d_w)
+    v, w = 3.0 * a0, 6 * math.pi * a1
+    assume(cert.slack((x, y, theta), v, w, ROWS) >= 0.0)
+    times = np.linspace(0.0, dt, 101)
+    for e_v in (-d_v, 0.0, d_v):
+        for e_w in (-d_w, 0.0, d_w):
+            ones = np.ones_like(times)
+            px, py, _ = flow(x * ones, y * ones, theta * ones, (v + e_v) * ones, (w + e_w) * ones, times)
+            assert np.min(np.hypot(px - 0.5, py - 0.5)) >= 0.5 - 1e-12
+
+
+@pytest.mark.parametrize(
+    ("bound", "expected"),
+    [(0, (0.0, 0.0)), ((0.25, 0.5), (0.25, 0.5)), ("env", (0.3, 0.1))],
+)
+def test_bound_resolution(bound, expected):
+    got = resolve_bound(bound, UniformDisturbance(speed=0.3, turn_rate=0.1))
+    assert (got.speed, got.turn_rate) == expected
+    assert resolve_bound("env", None).zero
+
+
+@pytest.mark.parametrize(
+    ("bound", "message"),
+    [
+        ("worst", "Expected `disturbance_bound` to be \"env\", 0 or a pair (D_v, D_ω), actually: 'worst'"),
+        ((-1.0, 0.0), "Expected `disturbance_bound.speed` to be non-negative and finite, actually: -1.0"),
+        (
+            (0.0, math.nan),
+            "Expected `disturbance_bound.turn_rate` to be non-negative and finite, actually: nan",
+        ),
+        ((1.0, 2.0, 3.0), "Expected `disturbance_bound` to be"),
+    ],
+)
+def test_bad_bounds_are_refused_with_their_name(bound, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        SupervisorWrapper(gym.make("MultigoalUnicycle-v0"), disturbance_bound=bound)
+
+
+def test_a_bound_beyond_the_actuators_is_refused_at_construction():
+    with pytest.raises(ValueError, match=re.escape("D_v = 3 below the speed authority max_speed = 3 m/s")):
+        SupervisorWrapper(gym.make("MultigoalUnicycle-v0"), disturbance_bound=(3.0, 0.0))
+    with pytest.raises(ValueError, match=re.escape("D_ω = 20 below the turn authority")):
+        VectorSupervisorWrapper(
+            gym.make_vec("MultigoalUnicycle-v0", num_envs=2), disturbance_bound=(0.0, 20.0)
+        )
+
+
+def test_an_action_wrapper_inside_the_shield_is_refused():
+    inner = gym.wrappers.RescaleAction(gym.make("MultigoalUnicycle-v0"), -0.5, 0.5)
+    with pytest.raises(TypeError, match=re.escape("RescaleAction transforms them on the way down")):
+        SupervisorWrapper(inner)
+    # Outside the shield it is fine: the shield then sees the actions the env applies.
+    gym.wrappers.RescaleAction(SupervisorWrapper(gym.make("MultigoalUnicycle-v0")), -0.5, 0.5)
+
+
+def run_supervised(env, policy, steps):
+    obs, info = env.reset(seed=0)
+    infos = [info]
+    for _ in range(steps):
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        infos.append(info)
+        if terminated or truncated:
+            break
+    return infos
+
+
+def test_the_freeze_start_of_the_issue_now_ends_in_x1_and_at_the_goal():
+    # ω saturates near B, the last step curves back inside R: it used to stop there for ever.
+    from agents import GoalStabilizer
+
+    env = SupervisorWrapper(MultigoalUnicycleEnv(scenario="paper"))
+    policy = GoalStabilizer()
+    obs, info = env.reset(seed=0, options={"state": (1.0132, 0.3926, -0.6465)})
+    for _ in range(600):
+        obs, _, terminated, _, info = env.step(policy.predict(obs)[0])
+        assert info["clearance"] >= 0.0
+        if terminated:
+            break
+    assert terminated
+
+
+def test_two_close_obstacles_the_avoider_does_not_push_into_the_second():
+    # ρ = 0.3, R = 0.33, centres 0.67 apart: the layout of the issue.
+    layout = Scenario(obstacles=(Obstacle((0.0, 1.0), 0.3, 0.33), Obstacle((0.67, 1.0), 0.3, 0.33)))
+    env = SupervisorWrapper(MultigoalUnicycleEnv(scenario=layout, dt=0.05))
+    obs, info = env.reset(seed=0, options={"state": (0.0, 0.69, 0.0)})  # below the first, facing east
+    for _ in range(200):
+        obs, _, _, _, info = env.step(np.array([1.0, 0.0], dtype=np.float32))  # ram east
+        assert info["clearance"] >= 0.0 and info["certified"]

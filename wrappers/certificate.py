@@ -1,0 +1,325 @@
+r"""The step certificate: an action is applied only if the whole step under it is safe for every
+disturbance within the declared bound, and ends where a certified action will exist again.
+
+This module is the unicycle-specific half of the sound shield (design note
+``shield-soundness.md``); :mod:`wrappers.shield` asks it, at every step, whether a candidate
+action may be applied, and for the fallback action when neither the nominal policy's nor the safe
+controller's may.
+
+Setting
+-------
+State :math:`s = (p, θ)`, inputs :math:`(v, ω)` held over the step :math:`dt`, disturbance
+:math:`|d_v| \le D_v`, :math:`|d_ω| \le D_ω` (:class:`DisturbanceBound`), obstacles
+:math:`(c_k, ρ_k)`. For each obstacle, :math:`φ_k(s) \in [0, π/2]` is the angle between the
+heading *axis* (the robot drives forwards or backwards) and the outward normal
+:math:`n_k = (p - c_k)/|p - c_k|`.
+
+The certificate
+---------------
+An action with inputs :math:`(v, ω)` is **certified** at :math:`s` when both hold:
+
+(C1) *the path*: :func:`multigoal_env.reach.robust_path_clearance` :math:`\ge 0`: the exact
+     minimum over the step's arc of :math:`|p(t) - c_k| - ρ_k`, less the tube radius
+     :math:`r = D_v dt + |v| D_ω dt^2/2` that the disturbance can move the path by;
+(C2) *recoverability*: with the nominal end state :math:`s^+ = (p^+, θ^+)`, for every obstacle,
+
+     .. math::
+
+         |p^+ - c_k| - ρ_k - r \;\ge\; M_k(\bar φ_k), \qquad
+         \bar φ_k = \min\Bigl(\tfrac{π}{2},\; φ_k(s^+) + D_ω dt +
+                    \arcsin\tfrac{r}{|p^+ - c_k| - r}\Bigr),
+
+     an upper bound of :math:`φ_k` over every end state the disturbance allows (the heading
+     moves by at most :math:`D_ω dt`, the normal by at most the angle the tube subtends).
+
+The recovery margin is linear in the heading error,
+
+.. math::
+
+    M_k(φ) = M_0 + \frac{D_v}{Ω_k}\, φ, \qquad
+    M_0 = D_v dt + (V_f + D_v) D_ω dt^2/2, \qquad
+    Ω_k = ω_{\max} - D_ω - \arcsin\bigl(\min(1, D_v dt/ρ_k)\bigr)/dt,
+
+with the fallback's retreat speed :math:`V_f = v_{\max}`. Without
+speed disturbance (:math:`D_v = 0`) :math:`M \equiv 0` and (C2) is implied by (C1).
+
+The fallback, and why a certified action always exists
+------------------------------------------------------
+The fallback :math:`F` retreats from the obstacle :math:`k^*` of least slack
+:math:`|p - c_k| - ρ_k - M_k(φ_k)`: it turns the heading axis towards :math:`n_{k^*}` as fast as
+it can without overshooting, :math:`ω = \operatorname{clip}(-e/dt, \pm ω_{\max})` (:math:`e` the
+signed axis error), and drives along it, away from the obstacle, at :math:`V_f` once
+:math:`φ \le φ_d` (:data:`DRIVE_ANGLE`); before that it stands (:math:`v = 0`). With
+:math:`V(s) = |p - c| - ρ - M(φ)` for that obstacle:
+
+* *turning* (:math:`φ > φ_d`, :math:`v = 0`): the robot moves by at most :math:`D_v dt`, so the
+  clearance falls by at most :math:`D_v dt`; the axis error falls by at least :math:`Ω dt` (the
+  turn, less the disturbance, less the normal's rotation over a move of :math:`D_v dt`), so
+  :math:`M` falls by at least :math:`D_v dt`: :math:`V` does not decrease. The path stays within
+  :math:`D_v dt` of :math:`p`, and :math:`M \ge M_0 \ge D_v dt`: (C1) holds.
+* *driving* (:math:`φ \le φ_d`): the speed :math:`V_f + d_v \ge v_{\max} - D_v > 0` has a fixed
+  sign, and the direction of motion is within :math:`φ_d + D_ω dt` plus the normal's rotation of
+  :math:`n`, so the distance to :math:`c` grows along the whole step; (C1) holds since
+  :math:`M_0 \ge r`. The clearance gain outweighs the growth of :math:`M` when the step is short
+  against the obstacle (the condition is checked, per layout, by :meth:`StepCertificate.check`;
+  outside it the shield still certifies every action it applies, and reports in ``info`` the
+  steps where it could not).
+
+At :math:`D = 0`, :math:`M \equiv 0`, and standing still is certified in every safe state (a
+stopped unicycle stays put): the shield then always has a certified action.
+
+For several obstacles the argument is obstacle by obstacle: the release disks are disjoint, and
+while the robot retreats from the binding obstacle the others are farther than the step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from multigoal_env.mathops import ARRAY, SCALAR, Ops
+from multigoal_env.reach import path_clearance, path_clearance_batch
+from multigoal_env.validation import is_real, non_negative, positive
+
+__all__ = ["DRIVE_ANGLE", "DisturbanceBound", "StepCertificate", "resolve_bound"]
+
+DRIVE_ANGLE = math.pi / 8
+"""[rad] :math:`φ_d`: the fallback drives once its heading axis is this close to the normal."""
+
+_TINY = 1e-12
+_HALF_PI = 0.5 * math.pi
+
+
+@dataclass(frozen=True)
+class DisturbanceBound:
+    """The declared disturbance bound :math:`D = (D_v, D_ω)` of Theorem 1.
+
+    :param speed: :math:`D_v`, the bound of :math:`|d_v|` [m/s].
+    :param turn_rate: :math:`D_ω`, the bound of :math:`|d_ω|` [rad/s].
+    """
+
+    speed: float = 0.0
+    turn_rate: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "speed", non_negative("disturbance_bound.speed", self.speed))
+        object.__setattr__(self, "turn_rate", non_negative("disturbance_bound.turn_rate", self.turn_rate))
+
+    @property
+    def zero(self) -> bool:
+        return self.speed == 0.0 and self.turn_rate == 0.0
+
+
+def resolve_bound(disturbance_bound: Any, env_disturbance: Any) -> DisturbanceBound:
+    """The bound a shield declares: ``"env"``, ``0``, ``(D_v, D_ω)`` or a :class:`DisturbanceBound`.
+
+    :param disturbance_bound: ``"env"`` takes the bound of the environment's own disturbance
+        model (``(speed, turn_rate)``; zero when it has none); ``0`` is the nominal model; a pair
+        declares it explicitly.
+    :param env_disturbance: the environment's disturbance model, or None.
+    """
+    if isinstance(disturbance_bound, DisturbanceBound):
+        return disturbance_bound
+    if isinstance(disturbance_bound, str):
+        if disturbance_bound != "env":
+            raise ValueError(
+                f'Expected `disturbance_bound` to be "env", 0 or a pair (D_v, D_ω), actually: '
+                f"{disturbance_bound!r}"
+            )
+        if env_disturbance is None:
+            return DisturbanceBound()
+        return DisturbanceBound(speed=env_disturbance.speed, turn_rate=env_disturbance.turn_rate)
+    if is_real(disturbance_bound) and disturbance_bound == 0:
+        return DisturbanceBound()
+    if isinstance(disturbance_bound, (tuple, list)) and len(disturbance_bound) == 2:
+        speed, turn_rate = disturbance_bound
+        return DisturbanceBound(speed=speed, turn_rate=turn_rate)
+    raise ValueError(
+        f'Expected `disturbance_bound` to be "env", 0 or a pair (D_v, D_ω), actually: {disturbance_bound!r}'
+    )
+
+
+def _minimum(ops: Ops, a: Any, b: Any) -> Any:
+    return ops.where(a < b, a, b)
+
+
+def _asin_clipped(ops: Ops, x: Any) -> Any:
+    """:math:`\\arcsin(\\min(1, x))` for ``x >= 0``, through atan2 (the primitives have no asin)."""
+    x = _minimum(ops, x, 1.0)
+    return ops.atan2(x, ops.sqrt(ops.maximum(1.0 - x * x, 0.0)))
+
+
+def _axis_error(ops: Ops, x: Any, y: Any, theta: Any, cx: Any, cy: Any) -> tuple[Any, Any, Any]:
+    """The signed error ``e`` of the heading axis from the outward normal, in ``[-π/2, π/2]``,
+    whether the axis points forwards (drive with ``v > 0``), and the distance ``|p - c|``."""
+    dx, dy = x - cx, y - cy
+    distance = ops.hypot(dx, dy)
+    error = ops.wrap(theta - ops.atan2(dy, dx))
+    forward = abs(error) <= _HALF_PI
+    axis = ops.where(forward, error, ops.wrap(error + math.pi))
+    return axis, forward, distance
+
+
+class StepCertificate:
+    """The certificate (C1)–(C2) and the fallback for one plant and one declared bound.
+
+    :param dt: the control period [s].
+    :param max_speed: :math:`v_{\\max}` [m/s].
+    :param max_turn_rate: :math:`ω_{\\max}` [rad/s].
+    :param bound: the declared disturbance bound.
+    :raises ValueError: when the bound reaches the actuators' authority (:math:`D_v \\ge
+        v_{\\max}` or :math:`D_ω \\ge ω_{\\max}`): no action can then be certified.
+    """
+
+    def __init__(self, *, dt: float, max_speed: float, max_turn_rate: float, bound: DisturbanceBound) -> None:
+        self.dt = positive("dt", dt)
+        self.max_speed = positive("max_speed", max_speed)
+        self.max_turn_rate = positive("max_turn_rate", max_turn_rate)
+        self.bound = bound
+        if bound.speed >= self.max_speed:
+            raise ValueError(
+                f"Expected `disturbance_bound` speed D_v = {bound.speed:g} below the speed authority "
+                f"max_speed = {self.max_speed:g} m/s: no action can be certified against it"
+            )
+        if bound.turn_rate >= self.max_turn_rate:
+            raise ValueError(
+                f"Expected `disturbance_bound` turn rate D_ω = {bound.turn_rate:g} below the turn "
+                f"authority max_turn_rate = {self.max_turn_rate:g} rad/s: no action can be certified "
+                "against it"
+            )
+        d_v, d_w = bound.speed, bound.turn_rate
+        self.retreat_speed = self.max_speed
+        """:math:`V_f` [m/s]: the fallback's speed once aligned."""
+        self.base_margin = d_v * dt + (self.retreat_speed + d_v) * d_w * 0.5 * dt * dt
+        """:math:`M_0` [m]."""
+        self.robust = d_v > 0.0
+        """Whether (C2) is needed: only a speed disturbance moves a robot that stands."""
+        self.stop_is_safe = d_v == 0.0
+        """Without speed disturbance a robot that stands (``v = 0``) stays put: standing is then
+        certified in every safe state, whatever the turn rate."""
+
+    def __repr__(self) -> str:
+        b = self.bound
+        return f"StepCertificate(dt={self.dt:g}, D_v={b.speed:g}, D_ω={b.turn_rate:g})"
+
+    # ------------------------------------------------------------------------------------------
+    # Elementwise pieces
+
+    def turn_authority(self, rho: Any) -> Any:
+        """:math:`Ω_k` [rad/s] for safety distances ``rho``: the least turn towards the normal."""
+        ops = SCALAR if not isinstance(rho, np.ndarray) else ARRAY
+        dt, d_v = self.dt, self.bound.speed
+        return (
+            self.max_turn_rate
+            - self.bound.turn_rate
+            - _asin_clipped(ops, d_v * dt / ops.maximum(rho, _TINY)) / dt
+        )
+
+    def margin(self, phi: Any, rho: Any) -> Any:
+        """:math:`M_k(φ)` [m]."""
+        if not self.robust:
+            return 0.0 * phi
+        return self.base_margin + self.bound.speed / self.turn_authority(rho) * phi
+
+    def _end_slack(
+        self, ops: Ops, x1: Any, y1: Any, theta1: Any, reach: Any, cx: Any, cy: Any, rho: Any
+    ) -> Any:
+        """(C2) for one obstacle: ``|p⁺ - c| - ρ - r - M(φ̄)``, elementwise."""
+        axis, _, distance = _axis_error(ops, x1, y1, theta1, cx, cy)
+        subtended = _asin_clipped(ops, reach / ops.maximum(distance - reach, _TINY))
+        phi = _minimum(ops, abs(axis) + self.bound.turn_rate * self.dt + subtended, _HALF_PI)
+        return distance - rho - reach - self.margin(phi, rho)
+
+    def _reach(self, v: Any) -> Any:
+        b = self.bound
+        return b.speed * self.dt + abs(v) * b.turn_rate * 0.5 * self.dt * self.dt
+
+    # ------------------------------------------------------------------------------------------
+    # One robot, plain floats
+
+    def slack(self, state: Any, v: float, omega: float, rows: Any, end: Any = None) -> float:
+        """The certificate's slack [m] for inputs ``(v, ω)`` at ``state``: certified iff ``>= 0``.
+
+        :param state: ``(x, y, θ)``.
+        :param v: forward speed [m/s].
+        :param omega: turn rate [rad/s].
+        :param rows: the obstacles ``(ξ, ψ, ρ, R)`` (``Scenario.rows``).
+        :param end: the nominal end state, if already computed.
+        """
+        x, y, theta = float(state[0]), float(state[1]), float(state[2])
+        reach = self._reach(v)
+        slack = path_clearance(x, y, theta, v, omega, self.dt, rows) - reach
+        if self.robust and rows:
+            if end is None:
+                from multigoal_env.dynamics import flow
+
+                end = flow(x, y, theta, v, omega, self.dt)
+            x1, y1, theta1 = end
+            for cx, cy, rho, _ in rows:
+                value = self._end_slack(SCALAR, x1, y1, theta1, reach, cx, cy, rho)
+                if value < slack:
+                    slack = value
+        return slack
+
+    def fallback(self, state: Any, rows: Any) -> tuple[float, float]:
+        """The fallback inputs ``(v, ω)`` at ``state``: retreat from the binding obstacle."""
+        x, y, theta = float(state[0]), float(state[1]), float(state[2])
+        best = None
+        for cx, cy, rho, _ in rows:
+            axis, forward, distance = _axis_error(SCALAR, x, y, theta, cx, cy)
+            value = distance - rho - self.margin(abs(axis), rho)
+            if best is None or value < best[0]:
+                best = (value, axis, forward)
+        if best is None:
+            return 0.0, 0.0
+        _, axis, forward = best
+        return self._retreat(SCALAR, axis, forward)
+
+    def _retreat(self, ops: Ops, axis: Any, forward: Any) -> tuple[Any, Any]:
+        omega = ops.clip(-axis / self.dt, -self.max_turn_rate, self.max_turn_rate)
+        speed = ops.where(forward, self.retreat_speed, -self.retreat_speed)
+        return ops.where(abs(axis) <= DRIVE_ANGLE, speed, 0.0), omega
+
+    # ------------------------------------------------------------------------------------------
+    # A batch of robots, arrays
+
+    def slack_batch(self, states: np.ndarray, v: np.ndarray, omega: np.ndarray, layouts: Any) -> np.ndarray:
+        """:meth:`slack` for ``n`` robots with padded layouts (padding slots have ``ρ = 0``)."""
+        x, y, theta = states[:, 0], states[:, 1], states[:, 2]
+        centers, rho = layouts.centers, layouts.safety_distances
+        reach = self._reach(v)
+        slack = path_clearance_batch(x, y, theta, v, omega, self.dt, centers, rho) - reach
+        if self.robust and rho.shape[1]:
+            from multigoal_env.dynamics import flow
+
+            x1, y1, theta1 = flow(x, y, theta, v, omega, self.dt)
+            for j in range(rho.shape[1]):
+                value = self._end_slack(
+                    ARRAY, x1, y1, theta1, reach, centers[:, j, 0], centers[:, j, 1], rho[:, j]
+                )
+                np.minimum(slack, np.where(rho[:, j] > 0.0, value, np.inf), out=slack)
+        return slack
+
+    def fallback_batch(self, states: np.ndarray, layouts: Any) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`fallback` for ``n`` robots."""
+        x, y, theta = states[:, 0], states[:, 1], states[:, 2]
+        centers, rho = layouts.centers, layouts.safety_distances
+        n, m = rho.shape
+        if m == 0:
+            return np.zeros(n), np.zeros(n)
+        best = np.full(n, np.inf)
+        best_axis = np.zeros(n)
+        best_forward = np.ones(n, dtype=bool)
+        for j in range(m):
+            axis, forward, distance = _axis_error(ARRAY, x, y, theta, centers[:, j, 0], centers[:, j, 1])
+            value = np.where(
+                rho[:, j] > 0.0, distance - rho[:, j] - self.margin(np.abs(axis), rho[:, j]), np.inf
+            )
+            better = value < best
+            best = np.where(better, value, best)
+            best_axis = np.where(better, axis, best_axis)
+            best_forward = np.where(better, forward, best_forward)
+        return self._retreat(ARRAY, best_axis, best_forward)
