@@ -23,7 +23,7 @@ from multigoal_env.scenario import ScenarioSource, make_scenario
 from multigoal_env.task import Task
 from multigoal_env.validation import positive
 
-__all__ = ["EnvConfig"]
+__all__ = ["ConfiguredEnv", "EnvConfig"]
 
 
 @dataclass(frozen=True)
@@ -112,3 +112,40 @@ class EnvConfig:
     def keywords(cls) -> tuple[str, ...]:
         """The parameter names, in order: the keyword arguments of both environments."""
         return tuple(field.name for field in fields(cls))
+
+
+class ConfiguredEnv:
+    """The parameters both environments read from their :attr:`config`, as read-only properties."""
+
+    config: EnvConfig
+
+    @property
+    def scenario_source(self) -> ScenarioSource:
+        """Where each episode's layout is drawn from."""
+        return self.config.scenario  # type: ignore[return-value]
+
+    @property
+    def dt(self) -> float:
+        """The control period [s]."""
+        return self.config.dt
+
+    @property
+    def action_scaling(self) -> ActionScaling:
+        return self.config.action_scaling
+
+    @property
+    def task(self) -> Task:
+        return self.config.task
+
+    @property
+    def disturbance(self) -> Disturbance | None:
+        return self.config.disturbance
+
+    @property
+    def n_observed_obstacles(self) -> int:
+        return self.config.n_observed_obstacles
+
+    @property
+    def observation_range(self) -> float:
+        """[m]"""
+        return self.config.observation_range

@@ -7,8 +7,8 @@ from typing import Any, ClassVar, SupportsFloat
 import gymnasium as gym
 import numpy as np
 
-from multigoal_env.action import ActionScaling, make_action_space, read_action
-from multigoal_env.config import EnvConfig
+from multigoal_env.action import make_action_space, read_action
+from multigoal_env.config import ConfiguredEnv, EnvConfig
 from multigoal_env.disturbance import Disturbance, DisturbanceContext
 from multigoal_env.dynamics import flow
 from multigoal_env.episode import check_starts, episode_info, read_reset_options, reset_needed
@@ -16,12 +16,11 @@ from multigoal_env.mathops import SCALAR, wrap_angle
 from multigoal_env.observation import encode_at
 from multigoal_env.outputs import SafetyOutputs, distances_at, outputs_at
 from multigoal_env.scenario import Scenario, ScenarioSource
-from multigoal_env.task import Task
 
 __all__ = ["MultigoalUnicycleEnv"]
 
 
-class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
+class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
     r"""A unicycle that must reach a goal while keeping safety distances from circular obstacles.
 
     This is the plant of "Multigoal output regulation via supervisory control: application to
@@ -193,40 +192,6 @@ class MultigoalUnicycleEnv(gym.Env[np.ndarray, np.ndarray]):
         self._episode_cost = 0.0
         self._trail: list[tuple[float, float]] = []
         self._renderer: Any = None
-
-    # ----------------------------------------------------------------------------------------
-    # Parameters (read from :attr:`config`)
-
-    @property
-    def scenario_source(self) -> ScenarioSource:
-        """Where each episode's scenario is drawn from."""
-        return self.config.scenario  # type: ignore[return-value]
-
-    @property
-    def dt(self) -> float:
-        """The control period [s]."""
-        return self.config.dt
-
-    @property
-    def action_scaling(self) -> ActionScaling:
-        return self.config.action_scaling
-
-    @property
-    def task(self) -> Task:
-        return self.config.task
-
-    @property
-    def disturbance(self) -> Disturbance | None:
-        return self.config.disturbance
-
-    @property
-    def n_observed_obstacles(self) -> int:
-        return self.config.n_observed_obstacles
-
-    @property
-    def observation_range(self) -> float:
-        """[m]"""
-        return self.config.observation_range
 
     @property
     def goal_tolerance(self) -> float:

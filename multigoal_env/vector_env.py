@@ -9,8 +9,8 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from multigoal_env.action import ActionScaling, make_action_space
-from multigoal_env.config import EnvConfig
+from multigoal_env.action import make_action_space
+from multigoal_env.config import ConfiguredEnv, EnvConfig
 from multigoal_env.disturbance import Disturbance, DisturbanceContext
 from multigoal_env.dynamics import flow
 from multigoal_env.episode import (
@@ -30,13 +30,12 @@ from multigoal_env.scenario import (
     ScenarioSource,
     sample_starts,
 )
-from multigoal_env.task import Task
 from multigoal_env.validation import positive_int
 
 __all__ = ["MultigoalUnicycleVectorEnv"]
 
 
-class MultigoalUnicycleVectorEnv(VectorEnv):
+class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
     """``num_envs`` copies of :class:`~multigoal_env.env.MultigoalUnicycleEnv` in one set of arrays.
 
     The dynamics, outputs, observation, reward and termination are those of the single
@@ -148,40 +147,6 @@ class MultigoalUnicycleVectorEnv(VectorEnv):
         self._autoreset = np.zeros(n, dtype=bool)
         self._all = np.ones(n, dtype=bool)
         self._all.flags.writeable = False
-
-    # ------------------------------------------------------------------------------------------
-    # Parameters (read from :attr:`config`)
-
-    @property
-    def scenario_source(self) -> ScenarioSource:
-        """Where each episode's layout is drawn from."""
-        return self.config.scenario  # type: ignore[return-value]
-
-    @property
-    def dt(self) -> float:
-        """The control period [s]."""
-        return self.config.dt
-
-    @property
-    def action_scaling(self) -> ActionScaling:
-        return self.config.action_scaling
-
-    @property
-    def task(self) -> Task:
-        return self.config.task
-
-    @property
-    def disturbance(self) -> Disturbance | None:
-        return self.config.disturbance
-
-    @property
-    def n_observed_obstacles(self) -> int:
-        return self.config.n_observed_obstacles
-
-    @property
-    def observation_range(self) -> float:
-        """[m]"""
-        return self.config.observation_range
 
     # ------------------------------------------------------------------------------------------
     # Draws

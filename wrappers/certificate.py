@@ -60,16 +60,22 @@ signed axis error), and drives along it, away from the obstacle, at :math:`V_f` 
 * *driving* (:math:`φ \le φ_d`): the speed :math:`V_f + d_v \ge v_{\max} - D_v > 0` has a fixed
   sign, and the direction of motion is within :math:`φ_d + D_ω dt` plus the normal's rotation of
   :math:`n`, so the distance to :math:`c` grows along the whole step; (C1) holds since
-  :math:`M_0 \ge r`. The clearance gain outweighs the growth of :math:`M` when the step is short
-  against the obstacle (the condition is checked, per layout, by :meth:`StepCertificate.check`;
-  outside it the shield still certifies every action it applies, and reports in ``info`` the
-  steps where it could not).
+  :math:`M_0 \ge r`. (C2) then holds when the clearance gained over the step,
+  :math:`\ge (V_f - D_v)\,dt \cos(φ_d + D_ω dt + \text{rotation})`, outweighs the growth of
+  :math:`M` by the slope times the heading error the step can leave: true when the step is short
+  against the obstacle (small :math:`dt` or :math:`D`), *not* proven in general. Where it fails
+  the shield still applies only certified actions when it has one (the fallback, then standing
+  still), and otherwise applies the fallback and reports ``info["certified"] = False``.
 
-At :math:`D = 0`, :math:`M \equiv 0`, and standing still is certified in every safe state (a
-stopped unicycle stays put): the shield then always has a certified action.
+At :math:`D_v = 0`, :math:`M \equiv 0`, and standing still is certified in every safe state (a
+stopped unicycle stays put): the shield then always has a certified action, and every applied step
+is certified, for any layout and any ``dt``.
 
-For several obstacles the argument is obstacle by obstacle: the release disks are disjoint, and
-while the robot retreats from the binding obstacle the others are farther than the step.
+Several obstacles: (C1) and (C2) are checked against every obstacle; the fallback retreats from
+the binding one. With the release disks disjoint, a robot inside one release disk is outside all
+the others, so at small :math:`D` the retreat only meets the binding obstacle's margin; a layout
+whose safety disks are closer than twice the largest margin plus a step is not covered by the
+argument above (only by the check).
 """
 
 from __future__ import annotations
@@ -80,6 +86,7 @@ from typing import Any
 
 import numpy as np
 
+from multigoal_env.dynamics import flow
 from multigoal_env.mathops import ARRAY, SCALAR, Ops
 from multigoal_env.reach import path_clearance, path_clearance_batch
 from multigoal_env.validation import is_real, non_negative, positive
@@ -254,8 +261,6 @@ class StepCertificate:
         slack = path_clearance(x, y, theta, v, omega, self.dt, rows) - reach
         if self.robust and rows:
             if end is None:
-                from multigoal_env.dynamics import flow
-
                 end = flow(x, y, theta, v, omega, self.dt)
             x1, y1, theta1 = end
             for cx, cy, rho, _ in rows:
@@ -286,16 +291,27 @@ class StepCertificate:
     # ------------------------------------------------------------------------------------------
     # A batch of robots, arrays
 
-    def slack_batch(self, states: np.ndarray, v: np.ndarray, omega: np.ndarray, layouts: Any) -> np.ndarray:
-        """:meth:`slack` for ``n`` robots with padded layouts (padding slots have ``ρ = 0``)."""
+    def slack_batch(
+        self,
+        states: np.ndarray,
+        v: np.ndarray,
+        omega: np.ndarray,
+        layouts: Any,
+        end: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """:meth:`slack` for ``n`` robots with padded layouts (padding slots have ``ρ = 0``).
+
+        :param end: the nominal end states ``(n, 3)``, if already predicted.
+        """
         x, y, theta = states[:, 0], states[:, 1], states[:, 2]
         centers, rho = layouts.centers, layouts.safety_distances
         reach = self._reach(v)
         slack = path_clearance_batch(x, y, theta, v, omega, self.dt, centers, rho) - reach
         if self.robust and rho.shape[1]:
-            from multigoal_env.dynamics import flow
-
-            x1, y1, theta1 = flow(x, y, theta, v, omega, self.dt)
+            if end is None:
+                x1, y1, theta1 = flow(x, y, theta, v, omega, self.dt)
+            else:
+                x1, y1, theta1 = end[:, 0], end[:, 1], end[:, 2]
             for j in range(rho.shape[1]):
                 value = self._end_slack(
                     ARRAY, x1, y1, theta1, reach, centers[:, j, 0], centers[:, j, 1], rho[:, j]

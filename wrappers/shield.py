@@ -233,20 +233,22 @@ class SinglePlant:
     def read(self, action: Any) -> np.ndarray:
         return np.array(read_action(action), dtype=self.dtype)
 
-    def certified(self, action: np.ndarray) -> bool:
-        """Whether the step under ``action`` (as the environment applies it) is certified."""
+    def certified(self, action: np.ndarray, end: Any = None) -> bool:
+        """Whether the step under ``action`` (as the environment applies it) is certified.
+
+        :param action: the action, as the environment receives it.
+        :param end: the step's nominal end state, if already predicted.
+        """
         a0, a1 = action.tolist()
         base = self.base
         scaling = self.scaling
-        rows = base.scenario.rows
-        return (
-            self.certificate.slack(base.state, a0 * scaling.max_speed, a1 * scaling.max_turn_rate, rows)
-            >= 0.0
-        )
+        v, omega = a0 * scaling.max_speed, a1 * scaling.max_turn_rate
+        return self.certificate.slack(base.state, v, omega, base.scenario.rows, end=end) >= CERTIFIED_SLACK
 
     def look_ahead(self, nominal: np.ndarray) -> tuple[bool, Any]:
         """Whether the step under ``nominal`` fails the certificate, and the predicted state."""
-        return not self.certified(nominal), self.base.predict_state(nominal)
+        predicted = self.base.predict_state(nominal)
+        return not self.certified(nominal, end=predicted), predicted
 
     def dwell_time(self) -> float:
         return self.controller.dwell_time(self.base.scenario)
@@ -295,7 +297,9 @@ class BatchPlant:
     def read(self, actions: Any) -> np.ndarray:
         return self.base.read_actions(actions).astype(self.dtype)
 
-    def _slack(self, rows: np.ndarray | slice, actions: np.ndarray) -> np.ndarray:
+    def _slack(
+        self, rows: np.ndarray | slice, actions: np.ndarray, end: np.ndarray | None = None
+    ) -> np.ndarray:
         base = self.base
         wide = actions.astype(np.float64)
         layouts = base.layouts if isinstance(rows, slice) else _subset(base.layouts, rows)
@@ -304,12 +308,13 @@ class BatchPlant:
             wide[:, 0] * self.scaling.max_speed,
             wide[:, 1] * self.scaling.max_turn_rate,
             layouts,
+            end=end,
         )
 
     def look_ahead(self, nominal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         base = self.base
         predicted = base.predict_states(nominal.astype(np.float64), validated=True)
-        return ~(self._slack(slice(None), nominal) >= CERTIFIED_SLACK), predicted
+        return ~(self._slack(slice(None), nominal, end=predicted) >= CERTIFIED_SLACK), predicted
 
     def dwell_time(self) -> np.ndarray:
         return self.controller.dwell_times(self.base.layouts)
