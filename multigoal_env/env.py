@@ -14,7 +14,7 @@ from multigoal_env.dynamics import flow
 from multigoal_env.episode import check_starts, episode_info, read_reset_options, reset_needed
 from multigoal_env.mathops import SCALAR, wrap_angle
 from multigoal_env.observation import encode_at
-from multigoal_env.outputs import SafetyOutputs, distances_at, outputs_at
+from multigoal_env.outputs import SafetyOutputs, distances_at, outputs_at, over_step, step_clearance
 from multigoal_env.scenario import Scenario, ScenarioSource
 
 __all__ = ["MultigoalUnicycleEnv"]
@@ -286,16 +286,20 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
             d_v, d_omega = config.disturbance.draw(self.np_random, self._disturbance_episode, context=context)
             v += float(d_v)
             omega += float(d_omega)
+        start = (self._x, self._y, self._theta)
         x, y, theta = flow(self._x, self._y, self._theta, v, omega, dt)
         self._x, self._y, self._theta = x, y, SCALAR.wrap(theta)
         self._steps += 1
 
-        previous_y1 = self._outputs.y1
+        before = self._outputs
         distances = distances_at(x, y, scenario.rows)
-        outputs = self._outputs = outputs_at(x, y, scenario.goal, scenario.rows, distances)
+        state = self._outputs = outputs_at(x, y, scenario.goal, scenario.rows, distances)
+        # The safety of the whole step: its path, not only where it ends.
+        path = step_clearance(start, (v, omega), dt, scenario.rows, (before.clearance, state.clearance))
+        outputs = state if path == state.clearance else over_step(state, path)
         self._episode_cost += outputs.cost
         task = config.task
-        terms = task.reward_terms(previous_y1, outputs, dt)
+        terms = task.reward_terms(before.y1, outputs, dt)
         reward = task.reward(terms)
         terminated = task.terminated(outputs)
         info = episode_info(outputs, task, self._episode_cost, self._steps * dt)

@@ -39,17 +39,21 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from multigoal_env.mathops import ops_for
+from multigoal_env.reach import path_clearance, path_clearance_batch
 
 __all__ = [
     "MIN_DISTANCE",
     "SafetyOutputs",
     "batch_clearance",
     "batch_outputs",
+    "batch_step_clearance",
     "derive",
     "distances_at",
     "in_safe_set",
     "obstacle_distances",
     "outputs_at",
+    "over_step",
+    "step_clearance",
 ]
 
 MIN_DISTANCE = 1e-12
@@ -180,3 +184,88 @@ def _minimum_over_obstacles(values: np.ndarray) -> np.ndarray:
     if values.shape[-1] == 1:  # one obstacle: the column itself, no reduction
         return values[..., 0]
     return np.min(values, axis=-1, initial=np.inf)
+
+
+# ------------------------------------------------------------------------------------------------
+# Safety over a whole step
+
+
+def over_step(outputs: SafetyOutputs, clearance: Any) -> SafetyOutputs:
+    """The outputs of the state a step reached, with the safety quantities of the whole step.
+
+    ``clearance``, ``violation``, ``violation_depth`` and ``cost`` become those of the step's
+    path (its minimum clearance over :math:`t \\in [0, dt]`, :func:`step_clearance`); ``y1``,
+    ``y2``, ``release_margin``, ``in_x1`` and ``in_x2`` stay those of the state, which is what
+    the supervisor's sets are about. The paper's safety is for every instant: a step whose arc
+    enters a safety disk and leaves it again is a violation.
+
+    :param outputs: the outputs of the state reached.
+    :param clearance: the step's path clearance [m].
+    """
+    violation = clearance < 0.0
+    return outputs._replace(
+        clearance=clearance,
+        violation=violation,
+        violation_depth=ops_for(clearance).maximum(-clearance, 0.0),
+        cost=violation * 1.0,
+    )
+
+
+def step_clearance(
+    start: tuple[float, float, float],
+    inputs: tuple[float, float],
+    dt: float,
+    rows: tuple[tuple[float, float, float, float], ...],
+    clearances: tuple[float, float],
+) -> float:
+    """The minimum over one step's path of ``min_i |p(t) - c_i| - ρ_i``, in plain floats.
+
+    The path is the exact ZOH arc under the inputs actually applied (disturbance included); its
+    closed form is :func:`multigoal_env.reach.path_clearance`. Every point of the path is within
+    ``L = |v| dt`` of both its ends, so the path clearance lies between ``m - L`` and ``m``, with
+    ``m`` the smaller of the end points' clearances. The closed form is evaluated whenever
+    ``m < L``, that is whenever the step could reach a safety disk: there the value is exact.
+    Farther away ``m`` is returned, which exceeds the path's clearance by less than ``L`` and,
+    like it, is positive: the violation, its depth and the cost are exact for every step.
+
+    :param start: the state ``(x, y, θ)`` at the start of the step.
+    :param inputs: ``(v, ω)`` as applied over the step [m/s, rad/s].
+    :param dt: the step [s].
+    :param rows: the obstacles ``(ξ_i, ψ_i, ρ_i, R_i)``.
+    :param clearances: the clearance at the start and at the end [m].
+    """
+    clearance = clearances[0] if clearances[0] < clearances[1] else clearances[1]
+    v, omega = inputs
+    if clearance >= abs(v) * dt:
+        return clearance
+    path = path_clearance(start[0], start[1], start[2], v, omega, dt, rows)
+    return path if path < clearance else clearance
+
+
+def batch_step_clearance(
+    starts: np.ndarray,
+    inputs: tuple[np.ndarray, np.ndarray],
+    dt: float,
+    layouts: Any,
+    clearances: tuple[np.ndarray, np.ndarray],
+) -> np.ndarray:
+    """:func:`step_clearance` for a batch: ``starts`` ``(n, 3)``, ``inputs`` and ``clearances``
+    pairs of ``(n,)`` arrays; the closed form only for the robots whose step could reach a safety
+    disk."""
+    clearance = np.minimum(clearances[0], clearances[1])
+    v, omega = inputs
+    rows = np.flatnonzero(clearance < np.abs(v) * dt)
+    if len(rows):
+        path = path_clearance_batch(
+            starts[rows, 0],
+            starts[rows, 1],
+            starts[rows, 2],
+            v[rows],
+            omega[rows],
+            dt,
+            layouts.centers[rows],
+            layouts.safety_distances[rows],
+            check=False,
+        )
+        clearance[rows] = np.minimum(clearance[rows], path)
+    return clearance

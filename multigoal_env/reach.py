@@ -320,6 +320,8 @@ def path_clearance_batch(
     dt: float,
     centers: np.ndarray,
     safety_distances: np.ndarray,
+    *,
+    check: bool = True,
 ) -> np.ndarray:
     """:func:`path_clearance` for ``n`` robots with padded layouts.
 
@@ -331,13 +333,16 @@ def path_clearance_batch(
     :param dt: the step [s], > 0.
     :param centers: ``(n, m, 2)`` obstacle centres [m] (``LayoutBatch.centers``).
     :param safety_distances: ``(n, m)`` [m]; a slot with ``ρ = 0`` is padding and is ignored.
+    :param check: validate the arguments; callers inside the package that pass float arrays of
+        the right shapes (the environment, the shield) skip it on their hot paths.
 
     :returns: ``(n,)`` clearances [m]; ``inf`` for a robot without (real) obstacles.
     """
-    dt = positive("dt", dt)
-    x, y, theta, v, omega, centers, safety_distances = _check_batch(
-        x, y, theta, v, omega, centers, safety_distances
-    )
+    if check:
+        dt = positive("dt", dt)
+        x, y, theta, v, omega, centers, safety_distances = _check_batch(
+            x, y, theta, v, omega, centers, safety_distances
+        )
     return _path_clearance_batch(x, y, theta, v, omega, dt, centers, safety_distances)
 
 

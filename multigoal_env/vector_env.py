@@ -22,7 +22,13 @@ from multigoal_env.episode import (
 )
 from multigoal_env.mathops import ARRAY
 from multigoal_env.observation import encode_batch
-from multigoal_env.outputs import SafetyOutputs, batch_outputs, obstacle_distances
+from multigoal_env.outputs import (
+    SafetyOutputs,
+    batch_outputs,
+    batch_step_clearance,
+    obstacle_distances,
+    over_step,
+)
 from multigoal_env.scenario import (
     ClutterGenerator,
     LayoutBatch,
@@ -283,17 +289,25 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
             self._restart(restart)
             restarted = self.states[restart].copy()
         states = self.states
+        start = states.copy()
         x, y, theta = flow(states[:, 0], states[:, 1], states[:, 2], v, omega, self.dt)
         states[:, 0], states[:, 1], states[:, 2] = x, y, ARRAY.wrap(theta)
         self.steps += 1
-        previous_y1 = self._outputs.y1
+        before = self._outputs
         if restart is not None and len(restart):
             states[restart] = restarted
             self.steps[restart] = 0
-        outputs = self._outputs = self._evaluate()
+        state = self._outputs = self._evaluate()
+        # The safety of the whole step: its path, not only where it ends.
+        path = batch_step_clearance(
+            start, (v, omega), self.dt, self.layouts, (before.clearance, state.clearance)
+        )
+        if restart is not None and len(restart):  # a restarted robot did not move: its start counts
+            path[restart] = state.clearance[restart]
+        outputs = over_step(state, path)
         self._episode_cost += outputs.cost
         task = self.task
-        terms = task.reward_terms(previous_y1, outputs, self.dt)
+        terms = task.reward_terms(before.y1, outputs, self.dt)
         rewards = task.reward(terms)
         terms["time"] = np.full(self.num_envs, terms["time"])  # the one term that is not per robot
         terminated = task.terminated(outputs)

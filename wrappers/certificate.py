@@ -229,7 +229,10 @@ class StepCertificate:
         """:math:`M_k(φ)` [m]."""
         if not self.robust:
             return 0.0 * phi
-        return self.base_margin + self.bound.speed / self.turn_authority(rho) * phi
+        # Ω ≤ 0 (a safety distance too small for the turn authority at this dt): no finite margin.
+        authority = self.turn_authority(rho)
+        authority = authority * (authority > 0.0) + 1e-12
+        return self.base_margin + self.bound.speed / authority * phi
 
     def _end_slack(
         self, ops: Ops, x1: Any, y1: Any, theta1: Any, reach: Any, cx: Any, cy: Any, rho: Any
@@ -239,6 +242,25 @@ class StepCertificate:
         subtended = _asin_clipped(ops, reach / ops.maximum(distance - reach, _TINY))
         phi = _minimum(ops, abs(axis) + self.bound.turn_rate * self.dt + subtended, _HALF_PI)
         return distance - rho - reach - self.margin(phi, rho)
+
+    def slack_lower_bound(self, clearance: Any, v: Any, smallest_rho: Any) -> Any:
+        """A lower bound of :meth:`slack` from the current clearance alone, elementwise.
+
+        The step's path stays within :math:`|v|\\,dt` of the start and the disturbance moves it by
+        at most the tube radius :math:`r`, so the path and end clearances are at least
+        ``clearance - |v| dt - r``; the end margin is at most :math:`M(π/2)` of the smallest
+        obstacle. When this bound passes, the certificate passes; the shield then skips the
+        exact arc.
+
+        :param clearance: the current clearance ``min_k |p - c_k| - ρ_k`` [m].
+        :param v: the step's forward speed [m/s].
+        :param smallest_rho: the smallest safety distance of the layout [m] (``inf`` without
+            obstacles).
+        """
+        bound = clearance - abs(v) * self.dt - self._reach(v)
+        if self.robust:
+            bound = bound - self.margin(_HALF_PI, smallest_rho)
+        return bound
 
     def _reach(self, v: Any) -> Any:
         b = self.bound
@@ -306,7 +328,7 @@ class StepCertificate:
         x, y, theta = states[:, 0], states[:, 1], states[:, 2]
         centers, rho = layouts.centers, layouts.safety_distances
         reach = self._reach(v)
-        slack = path_clearance_batch(x, y, theta, v, omega, self.dt, centers, rho) - reach
+        slack = path_clearance_batch(x, y, theta, v, omega, self.dt, centers, rho, check=False) - reach
         if self.robust and rho.shape[1]:
             if end is None:
                 x1, y1, theta1 = flow(x, y, theta, v, omega, self.dt)

@@ -27,13 +27,15 @@ construction, the same way for both wrappers.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from multigoal_env.action import read_action
-from multigoal_env.mathops import ops_for
+from multigoal_env.dynamics import flow
+from multigoal_env.mathops import ARRAY, ops_for
 from multigoal_env.validation import non_negative
 from wrappers.certificate import StepCertificate, resolve_bound
 from wrappers.supervisor import NOMINAL, SAFE, transition
@@ -56,6 +58,14 @@ __all__ = [
 CERTIFIED_SLACK = 1e-9
 """[m] A step is certified when its slack is at least this: the certificate's arithmetic and the
 environment's agree to far better, so that a certified step is never counted as a violation."""
+
+_LEVELS = (-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0)
+SEARCH_ACTIONS = np.array(
+    [(a0, a1) for a0 in _LEVELS for a1 in (-1.0, -0.5, 0.0, 0.5, 1.0)], dtype=np.float32
+)
+"""The actions searched, for the one of largest certificate slack, in the states where neither the
+safe controller's action, the fallback nor standing still is certified (beyond the certificate's
+existence argument; ``info["certified"]`` tells whether the one found passes)."""
 
 TRIGGERS = ("predictive", "reactive")
 """``"predictive"``: also switch when the nominal action would leave X2 within the step;
@@ -233,32 +243,47 @@ class SinglePlant:
     def read(self, action: Any) -> np.ndarray:
         return np.array(read_action(action), dtype=self.dtype)
 
-    def certified(self, action: np.ndarray, end: Any = None) -> bool:
+    def certified(self, action: np.ndarray, clearance: float = -math.inf) -> bool:
         """Whether the step under ``action`` (as the environment applies it) is certified.
 
         :param action: the action, as the environment receives it.
-        :param end: the step's nominal end state, if already predicted.
+        :param clearance: the current clearance, if known: when the step is too short to use it
+            up (:meth:`~wrappers.certificate.StepCertificate.slack_lower_bound`), the exact arc is
+            not needed; the decision is the same.
         """
         a0, a1 = action.tolist()
-        base = self.base
         scaling = self.scaling
         v, omega = a0 * scaling.max_speed, a1 * scaling.max_turn_rate
-        return self.certificate.slack(base.state, v, omega, base.scenario.rows, end=end) >= CERTIFIED_SLACK
+        certificate = self.certificate
+        if certificate.slack_lower_bound(clearance, v, self.smallest_rho) >= CERTIFIED_SLACK:
+            return True
+        base = self.base
+        return certificate.slack(base.state, v, omega, base.scenario.rows) >= CERTIFIED_SLACK
 
-    def look_ahead(self, nominal: np.ndarray) -> tuple[bool, Any]:
-        """Whether the step under ``nominal`` fails the certificate, and the predicted state."""
-        predicted = self.base.predict_state(nominal)
-        return not self.certified(nominal, end=predicted), predicted
+    def rejects(self, nominal: np.ndarray, clearance: float) -> bool:
+        """Whether the step under ``nominal`` fails the certificate."""
+        return not self.certified(nominal, clearance)
+
+    @property
+    def smallest_rho(self) -> float:
+        rows = self.base.scenario.rows
+        return min((row[2] for row in rows), default=math.inf)
 
     def dwell_time(self) -> float:
         return self.controller.dwell_time(self.base.scenario)
 
-    def latch(self, engaged: bool, trigger_states: Any) -> None:
+    def latch(
+        self, engaged: bool, states: Any, nominal: np.ndarray | None = None, in_x2: bool = False
+    ) -> None:
+        """Latch the safe controller on activation, at the state that left X2."""
         if engaged:
             base = self.base
-            self.controller.reset(base.state, base.scenario, trigger_state=trigger_states)
+            trigger = base.predict_state(nominal) if nominal is not None and in_x2 else states
+            self.controller.reset(base.state, base.scenario, trigger_state=trigger)
 
-    def act(self, safe: bool, nominal: np.ndarray) -> tuple[np.ndarray, bool, bool]:
+    def act(
+        self, safe: bool, nominal: np.ndarray, clearance: float = -math.inf
+    ) -> tuple[np.ndarray, bool, bool]:
         """The applied action, whether it is certified, whether the fallback acted."""
         if not safe:
             return nominal, True, False
@@ -266,7 +291,7 @@ class SinglePlant:
         action = self.scaling.to_action(*self.controller.act(base.state, base.scenario))
         if not self.certify:
             return action, True, False
-        if self.certified(action):
+        if self.certified(action, clearance):
             return action, True, False
         action = self.scaling.to_action(*self.certificate.fallback(base.state, base.scenario.rows))
         if self.certified(action):
@@ -274,7 +299,18 @@ class SinglePlant:
         stop = np.zeros(2, dtype=self.dtype)
         if self.certificate.stop_is_safe or self.certified(stop):
             return stop, True, True
-        return action, False, True
+        # Beyond the existence argument: search the action box for the step of largest slack.
+        rows = base.scenario.rows
+        slacks = [self._slack_of(a, rows) for a in SEARCH_ACTIONS]
+        best = int(np.argmax(slacks))
+        return SEARCH_ACTIONS[best].astype(self.dtype), slacks[best] >= CERTIFIED_SLACK, True
+
+    def _slack_of(self, action: np.ndarray, rows: Any) -> float:
+        a0, a1 = action.tolist()
+        scaling = self.scaling
+        return self.certificate.slack(
+            self.base.state, a0 * scaling.max_speed, a1 * scaling.max_turn_rate, rows
+        )
 
 
 class BatchPlant:
@@ -297,40 +333,81 @@ class BatchPlant:
     def read(self, actions: Any) -> np.ndarray:
         return self.base.read_actions(actions).astype(self.dtype)
 
-    def _slack(
-        self, rows: np.ndarray | slice, actions: np.ndarray, end: np.ndarray | None = None
-    ) -> np.ndarray:
-        base = self.base
+    def _slack(self, rows: np.ndarray, actions: np.ndarray, layouts: Any) -> np.ndarray:
+        """The certificate's slack for ``rows`` (whose layouts are ``layouts``) under ``actions``."""
         wide = actions.astype(np.float64)
-        layouts = base.layouts if isinstance(rows, slice) else _subset(base.layouts, rows)
         return self.certificate.slack_batch(
-            base.states[rows],
+            self.base.states[rows],
             wide[:, 0] * self.scaling.max_speed,
             wide[:, 1] * self.scaling.max_turn_rate,
             layouts,
-            end=end,
         )
 
-    def look_ahead(self, nominal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        base = self.base
-        predicted = base.predict_states(nominal.astype(np.float64), validated=True)
-        return ~(self._slack(slice(None), nominal, end=predicted) >= CERTIFIED_SLACK), predicted
+    def _rejects(
+        self, rows: np.ndarray, actions: np.ndarray, layouts: Any, clearance: np.ndarray | None
+    ) -> np.ndarray:
+        """Which of ``rows`` fail the certificate under ``actions``: the exact arc only for the
+        robots whose step could use up their current ``clearance`` (the decision is the same)."""
+        if clearance is None:
+            return ~(self._slack(rows, actions, layouts) >= CERTIFIED_SLACK)
+        v = actions[:, 0].astype(np.float64) * self.scaling.max_speed
+        smallest = math.inf  # the margin term needs the smallest safety distance only when robust
+        if self.certificate.robust:
+            rho = layouts.safety_distances
+            smallest = np.min(np.where(rho > 0.0, rho, np.inf), axis=1, initial=np.inf)
+        rejected = self.certificate.slack_lower_bound(clearance, v, smallest) < CERTIFIED_SLACK
+        close = np.flatnonzero(rejected)
+        if len(close):
+            exact = self._slack(rows[close], actions[close], _subset(layouts, close))
+            rejected[close] = ~(exact >= CERTIFIED_SLACK)
+        return rejected
+
+    def rejects(self, nominal: np.ndarray, clearance: np.ndarray) -> np.ndarray:
+        """Which robots' steps under ``nominal`` fail the certificate."""
+        return self._rejects(np.arange(len(nominal)), nominal, self.base.layouts, clearance)
 
     def dwell_time(self) -> np.ndarray:
         return self.controller.dwell_times(self.base.layouts)
 
-    def latch(self, engaged: np.ndarray, trigger_states: np.ndarray) -> None:
+    def latch(
+        self,
+        engaged: np.ndarray,
+        states: np.ndarray,
+        nominal: np.ndarray | None = None,
+        in_x2: np.ndarray | None = None,
+    ) -> None:
+        """Latch the safe controller for the robots engaged now, at the states that left X2."""
         rows = np.flatnonzero(engaged)
         if len(rows):
             base = self.base
-            fresh = self.controller.latch_batch(
-                base.states[rows], _subset(base.layouts, rows), trigger_states[rows]
-            )
+            trigger = states[rows]
+            if nominal is not None:
+                predicted = self._predict(rows, nominal[rows])
+                trigger = np.where(in_x2[rows, None], predicted, trigger)
+            fresh = self.controller.latch_batch(base.states[rows], _subset(base.layouts, rows), trigger)
             if self.latch_rows is None or self.latch_rows.shape[1:] != fresh.shape[1:]:
                 self.latch_rows = np.zeros((base.num_envs, *fresh.shape[1:]))
             self.latch_rows[rows] = fresh
 
-    def act(self, safe: np.ndarray, nominal: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _predict(self, rows: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """The nominal end states of ``rows`` under ``actions``, as the vector env predicts them."""
+        base = self.base
+        wide = actions.astype(np.float64)
+        s = base.states[rows]
+        x, y, theta = flow(
+            s[:, 0],
+            s[:, 1],
+            s[:, 2],
+            wide[:, 0] * self.scaling.max_speed,
+            wide[:, 1] * self.scaling.max_turn_rate,
+            base.dt,
+        )
+        return np.stack([x, y, ARRAY.wrap(theta)], axis=-1)
+
+    def act(
+        self, safe: np.ndarray, nominal: np.ndarray, clearance: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The applied actions, which are certified, where the fallback acted."""
         n = len(nominal)
         certified = np.ones(n, dtype=bool)
         fallback = np.zeros(n, dtype=bool)
@@ -339,25 +416,41 @@ class BatchPlant:
             return nominal, certified, fallback
         base = self.base
         states = base.states[rows]
-        v, omega = self.controller.act_batch(states, self.latch_rows[rows], _subset(base.layouts, rows))
+        layouts = _subset(base.layouts, rows)
+        v, omega = self.controller.act_batch(states, self.latch_rows[rows], layouts)
         applied = nominal.copy()
         candidate = self.scaling.to_action(v, omega)
         if self.certify:
-            ok = self._slack(rows, candidate) >= CERTIFIED_SLACK
+            ok = ~self._rejects(rows, candidate, layouts, None if clearance is None else clearance[rows])
             if not ok.all():
-                bad = rows[~ok]
-                v, omega = self.certificate.fallback_batch(base.states[bad], _subset(base.layouts, bad))
+                bad = np.flatnonzero(~ok)
+                bad_layouts = _subset(layouts, bad)
+                bad_rows = rows[bad]
+                v, omega = self.certificate.fallback_batch(states[bad], bad_layouts)
                 retreat = self.scaling.to_action(v, omega)
-                retreat_ok = self._slack(bad, retreat) >= CERTIFIED_SLACK
+                retreat_ok = self._slack(bad_rows, retreat, bad_layouts) >= CERTIFIED_SLACK
                 stop = np.zeros_like(retreat)
                 if self.certificate.stop_is_safe:
                     stop_ok = np.ones(len(bad), dtype=bool)
                 else:
-                    stop_ok = self._slack(bad, stop) >= CERTIFIED_SLACK
+                    stop_ok = self._slack(bad_rows, stop, bad_layouts) >= CERTIFIED_SLACK
                 use_stop = ~retreat_ok & stop_ok
-                candidate[~ok] = np.where(use_stop[:, None], stop, retreat)
-                fallback[bad] = True
-                certified[bad] = retreat_ok | stop_ok
+                replacement = np.where(use_stop[:, None], stop, retreat)
+                lost = np.flatnonzero(~(retreat_ok | stop_ok))
+                if len(lost):  # beyond the existence argument: the step of largest slack in the box
+                    lost_layouts = _subset(bad_layouts, lost)
+                    slacks = np.stack(
+                        [
+                            self._slack(bad_rows[lost], np.broadcast_to(a, (len(lost), 2)), lost_layouts)
+                            for a in SEARCH_ACTIONS
+                        ]
+                    )
+                    best = np.argmax(slacks, axis=0)
+                    replacement[lost] = SEARCH_ACTIONS[best]
+                    retreat_ok[lost] = slacks[best, np.arange(len(lost))] >= CERTIFIED_SLACK
+                candidate[bad] = replacement
+                fallback[bad_rows] = True
+                certified[bad_rows] = retreat_ok | stop_ok
         applied[rows] = candidate
         return applied, certified, fallback
 
@@ -427,21 +520,15 @@ class ShieldCore:
         nominal = plant.read(action)
         in_x2 = outputs.in_x2
         leaves = in_x2 ^ True  # not in X2 (for a bool or a bool array)
-        trigger_states = states
         if self.settings.predictive:
-            look_leaves, predicted = plant.look_ahead(nominal)
-            leaves = leaves | look_leaves
-            # The state that left X2: the predicted one while the current one is inside.
-            if plant.batched:
-                trigger_states = np.where(in_x2[:, None], predicted, states)
-            elif in_x2:
-                trigger_states = predicted
+            leaves = leaves | plant.rejects(nominal, outputs.clearance)
         step = transition(self.mode, self.switch_time, time, outputs.in_x1, leaves, self.dwell_time)
         self.mode, self.switch_time = step.mode, step.switch_time
         self.switch_count = self.switch_count + step.switches
-        plant.latch(step.engaged, trigger_states)
+        # The state that left X2: the predicted one while the current one is inside (predictive).
+        plant.latch(step.engaged, states, nominal if self.settings.predictive else None, in_x2)
         overridden = step.mode == SAFE
-        applied, certified, fallback = plant.act(overridden, nominal)
+        applied, certified, fallback = plant.act(overridden, nominal, outputs.clearance)
         return Decision(nominal, applied, step.mode, overridden, step.switches, certified, fallback)
 
     def info(self, *, switches: Any, overridden: Any) -> dict[str, Any]:

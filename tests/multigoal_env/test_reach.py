@@ -528,3 +528,14 @@ def test_path_clearance_batch_rejects_bad_shapes():
         ValueError, match=re.escape("Expected `theta` of shape (2,) or a float, actually: (3,)")
     ):
         path_clearance_batch(0.0, 0.0, np.zeros(3), 1.0, 0.0, 0.1, np.zeros((2, 3, 2)), np.zeros((2, 3)))
+
+
+def test_the_unchecked_batch_path_gives_the_checked_result():
+    rng = np.random.default_rng(0)
+    n, m = 64, 3
+    x, y, theta = rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), rng.uniform(-3, 3, n)
+    v, omega = rng.uniform(-3, 3, n), rng.uniform(-18, 18, n)
+    centers, rho = rng.uniform(-2, 2, (n, m, 2)), rng.uniform(0.1, 0.5, (n, m))
+    checked = path_clearance_batch(x, y, theta, v, omega, 0.05, centers, rho)
+    unchecked = path_clearance_batch(x, y, theta, v, omega, 0.05, centers, rho, check=False)
+    np.testing.assert_array_equal(checked, unchecked)

@@ -137,3 +137,22 @@ def test_two_close_obstacles_the_avoider_does_not_push_into_the_second():
     for _ in range(200):
         obs, _, _, _, info = env.step(np.array([1.0, 0.0], dtype=np.float32))  # ram east
         assert info["clearance"] >= 0.0 and info["certified"]
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    x=st.floats(-1.5, 2.5),
+    y=st.floats(-1.5, 2.5),
+    theta=angles,
+    a0=st.floats(-1, 1),
+    a1=st.floats(-1, 1),
+    d=st.sampled_from([0.0, 0.25, 1.0]),
+    dt=st.sampled_from([0.005, 0.05, 0.2]),
+)
+def test_the_cheap_lower_bound_never_exceeds_the_exact_slack(x, y, theta, a0, a1, d, dt):
+    # The shield skips the exact arc when the bound passes; that is sound only if bound <= slack.
+    clearance = math.hypot(x - 0.5, y - 0.5) - 0.5
+    assume(clearance >= 0.0)
+    cert = certificate(dt=dt, speed=d, turn_rate=d)
+    v, w = 3.0 * a0, 6 * math.pi * a1
+    assert cert.slack_lower_bound(clearance, v, 0.5) <= cert.slack((x, y, theta), v, w, ROWS) + 1e-12
