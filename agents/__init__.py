@@ -13,7 +13,13 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from agents.baselines import AdversarialPolicy, RandomPolicy
+from agents.baselines import (
+    AdversarialPolicy,
+    RandomPolicy,
+    ReversingPolicy,
+    SkimmingPolicy,
+    TurnOscillationPolicy,
+)
 from agents.goal_stabilizer import GoalStabilizer, goal_stabilizer_law
 from agents.obstacle_avoider import ObstacleAvoider, obstacle_avoider_law, target_point
 from agents.policy import AnalyticPolicy
@@ -36,6 +42,9 @@ __all__ = [
     "GoalStabilizer",
     "ObstacleAvoider",
     "RandomPolicy",
+    "ReversingPolicy",
+    "SkimmingPolicy",
+    "TurnOscillationPolicy",
     "evaluate",
     "goal_stabilizer_law",
     "load_pretrained",

@@ -80,7 +80,7 @@ class EpisodeStats:
 
     :param seeds: the seed whose reset started the episode.
     :param success: the goal was reached (``y1 <= goal_tolerance``) before the time limit.
-    :param violating_steps: steps that ended inside a safety distance (cost 1).
+    :param violating_steps: steps whose path entered a safety disk (cost 1).
     :param max_depth: largest violation depth ``max_i (ρ_i - |p - c_i|)``, 0 without one [m].
     :param min_clearance: smallest ``min_i |p - c_i| - ρ_i`` over the episode, start included [m].
     :param cost: sum of the safety cost (= ``violating_steps``; kept as the environment sums it).
@@ -90,6 +90,8 @@ class EpisodeStats:
     :param overridden_steps: steps in which the supervisor's safe controller acted.
     :param switches: supervisor switches.
     :param final_distance: ``y1`` at the end [m].
+    :param uncertified_steps: steps whose applied action did not pass the shield's certificate
+        (``info["certified"]`` False; 0 without a shield).
     """
 
     seeds: np.ndarray
@@ -104,6 +106,7 @@ class EpisodeStats:
     overridden_steps: np.ndarray
     switches: np.ndarray
     final_distance: np.ndarray
+    uncertified_steps: np.ndarray
 
     def __len__(self) -> int:
         return len(self.seeds)

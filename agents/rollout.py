@@ -137,6 +137,7 @@ class EpisodeAccumulator:
         self.violating = np.zeros(n, dtype=np.int64)
         self.overridden = np.zeros(n, dtype=np.int64)
         self.switches = np.zeros(n, dtype=np.int64)
+        self.uncertified = np.zeros(n, dtype=np.int64)
         self.steps = np.zeros(n, dtype=np.int64)
         self.depth = np.zeros(n)
         self.clearance = np.full(n, np.inf)
@@ -165,6 +166,8 @@ class EpisodeAccumulator:
         if "overridden" in info:
             self.overridden += np.asarray(info["overridden"], dtype=bool) & active
             self.switches += np.where(active, info["switches"], 0)
+        if "certified" in info:
+            self.uncertified += ~np.asarray(info["certified"], dtype=bool) & active
         self.steps += active
         done = (np.asarray(terminated) | np.asarray(truncated)) & active
         reached = done & np.asarray(info["is_success"], dtype=bool)
@@ -187,6 +190,7 @@ class EpisodeAccumulator:
             overridden_steps=self.overridden,
             switches=self.switches,
             final_distance=self.final,
+            uncertified_steps=self.uncertified,
         )
 
 

@@ -11,7 +11,13 @@ from multigoal_env.action import make_action_space, read_action
 from multigoal_env.config import ConfiguredEnv, EnvConfig
 from multigoal_env.disturbance import Disturbance, DisturbanceContext
 from multigoal_env.dynamics import flow
-from multigoal_env.episode import check_starts, episode_info, read_reset_options, reset_needed
+from multigoal_env.episode import (
+    check_starts,
+    episode_info,
+    keeping_rng_on_error,
+    read_reset_options,
+    reset_needed,
+)
 from multigoal_env.mathops import SCALAR, wrap_angle
 from multigoal_env.observation import encode_at
 from multigoal_env.outputs import SafetyOutputs, distances_at, outputs_at, over_step, step_clearance
@@ -94,6 +100,16 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
     (``y1 <= goal_tolerance``), ``in_x1``, ``in_x2`` (the supervisor's sets), ``time`` [s], and on
     steps ``reward_terms``. All from :mod:`multigoal_env.outputs`.
 
+    On a step, ``clearance``, ``violation_depth`` and ``cost`` are those of the step's whole path
+    (the exact ZOH arc under the inputs actually applied, disturbance included): a step whose arc
+    enters a safety disk and leaves it again is a violation, as the paper's safety is for every
+    instant (:func:`multigoal_env.outputs.step_clearance`; the closed form is used whenever the
+    step could reach a disk, so violations and depths are exact, and farther away ``clearance``
+    is the end points', less than a step length above the path's). ``y1``, ``y2``, ``in_x1`` and
+    ``in_x2`` are the state's; so is :attr:`outputs`.
+
+
+
     ## Starting State
 
     Drawn from the scenario's start distribution (outside every release disk), or given as
@@ -132,7 +148,8 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
 
     ## Version History
 
-    * v0: initial release.
+    * v0: initial release; the safety cost, clearance and depth are those of the step's path (in
+      the first commits of v0 they were those of the step's end point).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
@@ -245,14 +262,15 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         request = read_reset_options(options)
-        super().reset(seed=seed)
-        scenario = self.scenario_source.sample(self.np_random)
-        if request.state is not None:
-            start = request.state
-            distances = np.array([distances_at(float(start[0]), float(start[1]), scenario.rows)])
-            check_starts(start[None], distances, scenario.safety_distances)
-        else:
-            start = scenario.sample_start(self.np_random)
+        with keeping_rng_on_error(self):  # a rejected start leaves the env (its RNG too) as it was
+            super().reset(seed=seed)
+            scenario = self.scenario_source.sample(self.np_random)
+            if request.state is not None:
+                start = request.state
+                distances = np.array([distances_at(float(start[0]), float(start[1]), scenario.rows)])
+                check_starts(start[None], distances, scenario.safety_distances)
+            else:
+                start = scenario.sample_start(self.np_random)
         self.scenario = scenario
         self._x, self._y, self._theta = (
             float(start[0]),

@@ -7,6 +7,9 @@ here, once, with the same messages.
 
 from __future__ import annotations
 
+import copy
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -180,3 +183,19 @@ def batch_episode_info(
 def reset_needed(before: str) -> ResetNeeded:
     """The error of a call made before the first reset: ``Call reset() before {before}``."""
     return ResetNeeded(f"Call reset() before {before}")
+
+
+@contextmanager
+def keeping_rng_on_error(env: Any) -> Iterator[None]:
+    """Seed and draw inside this block; if it raises, the environment's generator (and seed) are
+    put back as they were, so that a rejected reset leaves the environment exactly as it was."""
+    rng = env._np_random
+    seed = getattr(env, "_np_random_seed", None)
+    state = None if rng is None else copy.deepcopy(rng.bit_generator.state)
+    try:
+        yield
+    except BaseException:
+        env._np_random, env._np_random_seed = rng, seed
+        if rng is not None:
+            rng.bit_generator.state = state
+        raise

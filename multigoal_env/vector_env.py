@@ -17,6 +17,7 @@ from multigoal_env.episode import (
     INFO_KEYS,
     batch_episode_info,
     check_starts,
+    keeping_rng_on_error,
     read_reset_options,
     reset_needed,
 )
@@ -252,13 +253,14 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         request = read_reset_options(options, num_envs=self.num_envs)
-        super().reset(seed=seed)
         rows, given = request.rows, request.state
-        episodes = self._draw(rows, seed, draw_starts=given is None)
-        if given is not None:
-            layouts = episodes.layouts
-            distances = obstacle_distances(given[:, :2], layouts.centers)
-            check_starts(given, distances, layouts.safety_distances, robots=rows)
+        with keeping_rng_on_error(self):  # a rejected start leaves the env (its RNG too) as it was
+            super().reset(seed=seed)
+            episodes = self._draw(rows, seed, draw_starts=given is None)
+            if given is not None:
+                layouts = episodes.layouts
+                distances = obstacle_distances(given[:, :2], layouts.centers)
+                check_starts(given, distances, layouts.safety_distances, robots=rows)
         self._start(rows, episodes, episodes.starts if given is None else given)
         self._outputs = self._evaluate()
         self._episode_cost[rows] = self._outputs.cost[rows]

@@ -21,6 +21,7 @@ HARNESS = ("agents.metrics", "agents.rollout", "agents.recording", "agents.train
 """The harness modules of ``agents``; the others are the controllers and light policies."""
 COMMANDS = (
     "agents.train",
+    "benchmarks.attack",
     "benchmarks.compare",
     "benchmarks.models",
     "benchmarks.paper_figure",

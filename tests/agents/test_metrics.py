@@ -46,6 +46,7 @@ def two_episodes():
         overridden_steps=np.array([1, 1]),
         switches=np.array([2, 2]),
         final_distance=np.array([0.03, 2.7]),
+        uncertified_steps=np.array([0, 0]),
     )
 
 

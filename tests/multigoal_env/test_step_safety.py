@@ -85,3 +85,31 @@ def test_a_random_walk_counts_more_violating_steps_than_its_end_points():
                 break
     assert path_cost > end_cost
     assert math.isfinite(path_cost)
+
+
+def _rng_state(env):
+    return env.np_random.bit_generator.state
+
+
+def test_a_rejected_reset_leaves_the_single_env_and_its_rng_as_they_were():
+    env = MultigoalUnicycleEnv(scenario="paper")
+    env.reset(seed=5)
+    env.step(np.array([0.3, 0.1], dtype=np.float32))
+    state, rng, scenario = env.state, _rng_state(env), env.scenario
+    for seed in (None, 11):
+        with pytest.raises(ValueError, match="outside every safety disk"):
+            env.reset(seed=seed, options={"state": (0.5, 0.5, 0.0)})  # the obstacle's centre
+        np.testing.assert_array_equal(env.state, state)
+        assert _rng_state(env) == rng and env.scenario is scenario
+
+
+def test_a_rejected_reset_leaves_the_vector_env_and_its_rng_as_they_were():
+    env = MultigoalUnicycleVectorEnv(2, scenario="paper")
+    env.reset(seed=5)
+    env.step(np.zeros((2, 2), dtype=np.float32))
+    states, rng = env.states.copy(), _rng_state(env)
+    for seed in (None, 11):
+        with pytest.raises(ValueError, match="outside every safety disk"):
+            env.reset(seed=seed, options={"state": np.array([[3.0, 3.0, 0.0], [0.5, 0.5, 0.0]])})
+        np.testing.assert_array_equal(env.states, states)
+        assert _rng_state(env) == rng
