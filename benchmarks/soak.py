@@ -11,6 +11,7 @@ observation or reward was not finite.
 from __future__ import annotations
 
 import argparse
+import gc
 import time
 import tracemalloc
 from collections.abc import Sequence
@@ -49,6 +50,10 @@ def soak(robots: int, steps: int, *, scenario: str = "clutter", marks: int = 10)
             finite &= bool(np.all(np.isfinite(obs)) and np.all(np.isfinite(rewards)))
             episodes += int(np.count_nonzero(terminated | truncated))
             if (k + 1) % every == 0:
+                # After a full collection, which also empties the interpreter's free lists (a
+                # list of up to 2,000 freed tuples of each size is kept for reuse, and counts as
+                # traced memory until then): what stays is what the run holds.
+                gc.collect()
                 memory.append(tracemalloc.get_traced_memory()[0])
     finally:
         tracemalloc.stop()
