@@ -55,9 +55,11 @@ __all__ = [
     "check_safe_controller",
 ]
 
-CERTIFIED_SLACK = 1e-9
-"""[m] A step is certified when its slack is at least this: the certificate's arithmetic and the
-environment's agree to far better, so that a certified step is never counted as a violation."""
+CERTIFIED_SLACK = 1e-12
+"""[m] A step is certified when its slack is at least this: the certificate and the environment
+compute the step's path with the same closed form, and its end points to a few ulps, so that a
+certified step is never counted as a violation. (Without speed disturbance a step with ``v = 0``
+is certified whatever its slack: the robot does not move.)"""
 
 _LEVELS = (-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0)
 SEARCH_ACTIONS = np.array(
@@ -255,6 +257,8 @@ class SinglePlant:
         scaling = self.scaling
         v, omega = a0 * scaling.max_speed, a1 * scaling.max_turn_rate
         certificate = self.certificate
+        if certificate.stop_is_safe and v == 0.0:  # standing: the robot stays where it is
+            return True
         if certificate.slack_lower_bound(clearance, v, self.smallest_rho) >= CERTIFIED_SLACK:
             return True
         base = self.base
@@ -348,8 +352,9 @@ class BatchPlant:
     ) -> np.ndarray:
         """Which of ``rows`` fail the certificate under ``actions``: the exact arc only for the
         robots whose step could use up their current ``clearance`` (the decision is the same)."""
+        standing = self.certificate.stop_is_safe & (actions[:, 0] == 0.0)  # certified: it stays put
         if clearance is None:
-            return ~(self._slack(rows, actions, layouts) >= CERTIFIED_SLACK)
+            return ~((self._slack(rows, actions, layouts) >= CERTIFIED_SLACK) | standing)
         v = actions[:, 0].astype(np.float64) * self.scaling.max_speed
         smallest = math.inf  # the margin term needs the smallest safety distance only when robust
         if self.certificate.robust:
@@ -360,7 +365,7 @@ class BatchPlant:
         if len(close):
             exact = self._slack(rows[close], actions[close], _subset(layouts, close))
             rejected[close] = ~(exact >= CERTIFIED_SLACK)
-        return rejected
+        return rejected & ~standing
 
     def rejects(self, nominal: np.ndarray, clearance: np.ndarray) -> np.ndarray:
         """Which robots' steps under ``nominal`` fail the certificate."""
@@ -428,7 +433,7 @@ class BatchPlant:
                 bad_rows = rows[bad]
                 v, omega = self.certificate.fallback_batch(states[bad], bad_layouts)
                 retreat = self.scaling.to_action(v, omega)
-                retreat_ok = self._slack(bad_rows, retreat, bad_layouts) >= CERTIFIED_SLACK
+                retreat_ok = ~self._rejects(bad_rows, retreat, bad_layouts, None)
                 stop = np.zeros_like(retreat)
                 if self.certificate.stop_is_safe:
                     stop_ok = np.ones(len(bad), dtype=bool)
