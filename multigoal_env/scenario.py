@@ -273,6 +273,37 @@ class LayoutBatch:
         batch.release_distances[:] = self.release_distances[0]
         return batch
 
+    def growth_room(self) -> np.ndarray:
+        r"""Per layout, how far every obstacle may grow (its ρ and R alike) [m].
+
+        Half the goal's release margin :math:`\min_i |g - c_i| - R_i`, and a quarter of the
+        narrowest gap :math:`|c_i - c_j| - R_i - R_j` between two release disks: grown by at most
+        this, a layout still has the goal in X1 and disjoint release disks (``inf`` without
+        obstacles).
+        """
+        real = self.safety_distances > 0.0
+        goals, centers, big_r = self.goals, self.centers, self.release_distances
+        to_goal = np.hypot(centers[..., 0] - goals[:, None, 0], centers[..., 1] - goals[:, None, 1])
+        room = 0.5 * np.min(np.where(real, to_goal - big_r, np.inf), axis=1, initial=np.inf)
+        m = real.shape[1]
+        for i in range(m):
+            for j in range(i + 1, m):
+                gap = np.hypot(*(centers[:, i] - centers[:, j]).T) - big_r[:, i] - big_r[:, j]
+                np.minimum(room, np.where(real[:, i] & real[:, j], 0.25 * gap, np.inf), out=room)
+        return room
+
+    def grown(self, by: Any) -> LayoutBatch:
+        """The layouts with every real obstacle's ρ and R grown by ``by`` [m] (a float, or one
+        per layout); keep ``by`` within :meth:`growth_room` for the grown layouts to be valid."""
+        by = np.broadcast_to(np.asarray(by, dtype=np.float64), (len(self.goals),))[:, None]
+        real = self.safety_distances > 0.0
+        batch = LayoutBatch.empty(*real.shape)
+        batch.goals[:] = self.goals
+        batch.centers[:] = self.centers
+        batch.safety_distances[:] = np.where(real, self.safety_distances + by, 0.0)
+        batch.release_distances[:] = np.where(real, self.release_distances + by, 0.0)
+        return batch
+
     @classmethod
     def from_scenarios(cls, scenarios: list[Scenario], m: int | None = None) -> LayoutBatch:
         """Pack ``scenarios`` into ``m`` obstacle slots (default: as many as the largest has)."""

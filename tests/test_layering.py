@@ -23,6 +23,7 @@ COMMANDS = (
     "agents.train",
     "benchmarks.attack",
     "benchmarks.compare",
+    "benchmarks.liveness",
     "benchmarks.models",
     "benchmarks.paper_figure",
     "benchmarks.robustness",

@@ -14,14 +14,15 @@ import pytest
 import agents.obstacle_avoider
 import wrappers.shield
 from agents import GoalStabilizer, ObstacleAvoider
-from agents.obstacle_avoider import obstacle_avoider_law
+from agents.obstacle_avoider import obstacle_avoider_law, outward_target, target_point
 from agents.recording import record_episode, record_go_to_goal
 from multigoal_env import MultigoalUnicycleEnv, Scenario
 from wrappers import SupervisorWrapper
 
 # The small period takes ten times the steps (some 30 s for the grid): the slow tier runs it.
 PERIODS = (0.05, pytest.param(0.005, marks=pytest.mark.slow))
-RHO, BIG_R = 0.5, 0.55
+RHO, BIG_R, CENTRE = 0.5, 0.55, (0.5, 0.5)
+PAPER_TARGET, OUTWARD = target_point, outward_target  # as shipped, whatever a mutant patches
 MARGIN = ObstacleAvoider().margin * (BIG_R - RHO)
 
 
@@ -123,24 +124,53 @@ def test_reactive_trigger_violates_by_at_most_one_step(dt):
     assert 0.0 < depth <= y1_max * dt
 
 
+def condition_15_excess(trajectory, dt):
+    """Per activation: y1's growth over its start, and the bound the construction gives it.
+
+    The avoider aims at B, a point of the circle about the goal through A, and drives only while
+    its heading is within επ of the line to B; each step is held for ``dt``. So, at the decision
+    instants, y1 exceeds y1(A) by at most
+
+    * ``[y1(B) - y1(A)]⁺``: B turned outwards near the far side of the obstacle (what remains of
+      (15) whatever dt: erratum 3 in the README);
+    * ``|AB|/2 · tan(επ/2)``: a path within επ of its aim stays in the lens on the chord A→B
+      whose rim sees the chord at π - επ;
+    * ``v̄ dt``, ``v̄ = R* + |AB|/2 · tan(επ/2)`` (the speed law ``v = |p - c|``): the step that
+      crosses the line through B overshoots by at most one step. This part shrinks with dt.
+    """
+    avoider = ObstacleAvoider()
+    half_angle = math.tan(avoider.epsilon * math.pi / 2)
+    rows = []
+    for first, last in trajectory.activations():
+        a = tuple(trajectory.states[first, :2])
+        target = avoider.target_distance(math.dist(a, CENTRE), RHO, BIG_R)
+        b = PAPER_TARGET(a, (0.0, 0.0), CENTRE, target)  # the construction, as the paper has it
+        b = np.array(OUTWARD(a, CENTRE, b, target, min_angle=avoider.min_angle))
+        y1_a = trajectory.y1[first]
+        chord = float(np.hypot(*(b - a)))
+        lens = 0.5 * chord * half_angle
+        speed = target + lens
+        growth = trajectory.y1[first + 1 : last + 2].max() - y1_a
+        excess = max(0.0, float(np.hypot(*b)) - y1_a)
+        rows.append((growth, excess, lens, speed * dt))
+    return np.array(rows).reshape(-1, 4)
+
+
 @pytest.mark.parametrize("trigger", ["predictive", "reactive"])
 @pytest.mark.parametrize("dt", PERIODS)
-def test_y1_does_not_grow_in_mode_2_beyond_the_outward_push(dt, trigger):
-    """Condition (15): while the avoider acts, y1 does not increase.
+def test_y1_grows_in_mode_2_by_no_more_than_the_construction_allows(dt, trigger):
+    """Condition (15): while the avoider acts, y1 does not increase, but for the three terms of
+    :func:`condition_15_excess`; the one that depends on the period shrinks with it."""
+    check_condition_15(runs(dt, trigger), dt)
 
-    The chord to the paper's B keeps y1 exactly; the deviations are the heading tolerance επ and,
-    near the far side of the obstacle, the target turned outwards (erratum 3 in the README). The
-    growth in one activation stays below the distance the avoider has to push the robot out,
-    ``R* - |A - c|`` (at most 5.5 cm for an activation at ρ).
-    """
-    worst_ratio = 0.0
-    for trajectory in runs(dt, trigger):
-        for first, last in trajectory.activations():
-            distance = trajectory.clearance[first] + RHO
-            push = max(BIG_R, distance) + MARGIN - distance
-            growth = trajectory.y1[first + 1 : last + 2].max() - trajectory.y1[first]
-            worst_ratio = max(worst_ratio, growth / push)
-    assert worst_ratio <= 1.0
+
+def check_condition_15(trajectories, dt):
+    rows = np.concatenate([condition_15_excess(t, dt) for t in trajectories])
+    growth, excess, lens, step = rows.T
+    assert len(rows) >= 50
+    assert np.all(growth <= excess + lens + step + 1e-9)
+    # What the period adds (over the lens and the turned B) stays within one step of the avoider.
+    assert np.max(growth - excess - lens) <= 0.6 * dt
 
 
 @pytest.mark.parametrize("dt", PERIODS)
@@ -218,10 +248,20 @@ def printed_feed_forward_law(pose, center, activation, target, *, k2, epsilon, *
 SHIPPED_LAW = obstacle_avoider_law
 
 
+def straight_out_target(a, goal, center, distance, *, flip=False):
+    """B straight out from c at the target distance: off the circle about the goal through A."""
+    (a_x, a_y), (c_x, c_y) = a, center
+    scale = distance / np.maximum(np.hypot(a_x - c_x, a_y - c_y), 1e-12)
+    return c_x + (a_x - c_x) * scale, c_y + (a_y - c_y) * scale
+
+
 MUTANTS = {
     "no dwell time": lambda: check_dwell(simulate(0.05, "predictive", starts=behind_the_obstacle())),
     "release on X2": lambda: check_release_only_in_x1(simulate_short_dwell(behind_the_obstacle())),
     "printed feed-forward": check_alignment_decays,
+    "B off the circle about the goal": lambda: check_condition_15(
+        simulate(0.05, "predictive", starts=behind_the_obstacle()), 0.05
+    ),
 }
 
 
@@ -230,6 +270,8 @@ def apply_mutant(monkeypatch, mutant):
         monkeypatch.setattr(agents.obstacle_avoider.ObstacleAvoider, "dwell_time", lambda self, scenario: 0.0)
     elif mutant == "release on X2":
         monkeypatch.setattr(wrappers.shield, "transition", release_on_x2)
+    elif mutant == "B off the circle about the goal":
+        monkeypatch.setattr(agents.obstacle_avoider, "target_point", straight_out_target)
     else:
         monkeypatch.setattr(agents.obstacle_avoider, "obstacle_avoider_law", printed_feed_forward_law)
 

@@ -262,6 +262,22 @@ class StepCertificate:
             bound = bound - self.margin(_HALF_PI, smallest_rho)
         return bound
 
+    def release_allowance(self, smallest_rho: Any) -> Any:
+        r"""How far beyond the release circle the shield hands control back [m], elementwise.
+
+        Under a declared bound the certificate rejects a step that ends closer than
+        :math:`r + M(\bar φ)` to a safety disk, which may reach past the release circle
+        :math:`R`: a robot handed back on it would be taken over again at once, and each such
+        activation would move it a hair outwards (a livelock, measured under a constant bias).
+        The shield therefore grows every obstacle (its ρ and R alike) by
+        :math:`r(v_{\max}) + M(π/2)` of the smallest safety distance, for its safe controller
+        and its release test, so that the hysteresis band lies beyond the certificate's reach
+        as it does in the nominal model (where the allowance is 0).
+
+        :param smallest_rho: the smallest safety distance of the layout [m].
+        """
+        return self._reach(self.max_speed) + self.margin(_HALF_PI, smallest_rho)
+
     def _reach(self, v: Any) -> Any:
         b = self.bound
         return b.speed * self.dt + abs(v) * b.turn_rate * 0.5 * self.dt * self.dt

@@ -33,11 +33,12 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from multigoal_env.action import read_action
 from multigoal_env.dynamics import flow
 from multigoal_env.mathops import ARRAY, ops_for
+from multigoal_env.scenario import LayoutBatch
 from multigoal_env.validation import non_negative
 from wrappers.certificate import StepCertificate, resolve_bound
+from wrappers.shielding import SHIELD_STEP_KEYS, read_nominal, read_nominal_batch
 from wrappers.supervisor import NOMINAL, SAFE, transition
 
 __all__ = [
@@ -51,7 +52,6 @@ __all__ = [
     "ShieldCore",
     "ShieldSettings",
     "SinglePlant",
-    "check_no_action_transform",
     "check_safe_controller",
 ]
 
@@ -75,7 +75,7 @@ TRIGGERS = ("predictive", "reactive")
 
 INFO_KEYS = ("supervisor_mode", "overridden", "switches", "switch_count", "dwell_time")
 """What a supervisor wrapper adds to ``info`` on every reset and step."""
-STEP_INFO_KEYS = (*INFO_KEYS, "nominal_action", "applied_action", "certified", "fallback")
+STEP_INFO_KEYS = (*INFO_KEYS, *SHIELD_STEP_KEYS, "certified", "fallback")
 """What it adds on every step."""
 
 
@@ -134,26 +134,6 @@ def check_safe_controller(controller: Any, *, batched: bool) -> Any:
             f"actually: {type(controller).__name__} has no {', '.join(missing)}"
         )
     return controller
-
-
-def check_no_action_transform(env: Any, *, wrapper: str) -> None:
-    """``TypeError`` if an action wrapper stands between the shield and the base environment.
-
-    The shield predicts the step that the base environment takes under the action it hands
-    down; a wrapper in between that changes the action (``RescaleAction``, ``ClipAction``, any
-    ``gymnasium.ActionWrapper``) would make it certify one action while another is applied.
-    """
-    import gymnasium as gym
-
-    layer = env
-    while layer is not layer.unwrapped:
-        if isinstance(layer, (gym.ActionWrapper, gym.vector.VectorActionWrapper)):
-            raise TypeError(
-                f"{wrapper} must see the actions its environment applies, but {type(layer).__name__} "
-                "transforms them on the way down; wrap the shield inside it instead, e.g. "
-                f"{type(layer).__name__}({wrapper}(env), ...)"
-            )
-        layer = layer.env
 
 
 @dataclass(frozen=True)
@@ -238,12 +218,44 @@ class SinglePlant:
         self.certificate = certificate
         self.dtype = base.action_space.dtype
         self.scaling = base.action_scaling
+        self.certify = True
+        """Whether applied actions are certified (the predictive trigger); set by the core."""
+        self._view: tuple[Any, Any, float] = (None, None, 0.0)
+        # (the scenario in force, the one the safe controller sees, the growth between them)
 
     def zeros(self, dtype: type = float) -> Any:
         return dtype(0)
 
+    def _safe_view(self) -> tuple[Any, Any, float]:
+        """The scenario in force, as the safe controller sees it, and the growth [m] (cached)."""
+        scenario = self.base.scenario
+        view = self._view
+        if view[0] is not scenario:
+            layouts, growth = _grown(LayoutBatch.from_scenarios([scenario]), self.certificate, self.certify)
+            if growth[0] > 0.0:
+                safe = layouts.scenario(0, start=scenario.start, name=scenario.name)
+                view = (scenario, safe, float(growth[0]))
+            else:
+                view = (scenario, scenario, 0.0)
+            self._view = view
+        return view
+
+    @property
+    def safe_scenario(self) -> Any:
+        """The scenario the safe controller sees: the one in force, its obstacles grown by
+        :meth:`~wrappers.certificate.StepCertificate.release_allowance` (:func:`_grown`)."""
+        return self._safe_view()[1]
+
+    def refresh(self, starting: Any) -> None:
+        """Nothing to do: the safe view follows the scenario in force by itself."""
+
+    def releasable(self, outputs: Any) -> bool:
+        """In X1 of the grown scenario: the release set of eq. (9) as the shield applies it."""
+        growth = self._safe_view()[2]
+        return outputs.in_x1 if growth == 0.0 else outputs.release_margin >= growth
+
     def read(self, action: Any) -> np.ndarray:
-        return np.array(read_action(action), dtype=self.dtype)
+        return read_nominal(action, self.dtype)
 
     def certified(self, action: np.ndarray, clearance: float = -math.inf) -> bool:
         """Whether the step under ``action`` (as the environment applies it) is certified.
@@ -274,7 +286,7 @@ class SinglePlant:
         return min((row[2] for row in rows), default=math.inf)
 
     def dwell_time(self) -> float:
-        return self.controller.dwell_time(self.base.scenario)
+        return self.controller.dwell_time(self.safe_scenario)
 
     def latch(
         self, engaged: bool, states: Any, nominal: np.ndarray | None = None, in_x2: bool = False
@@ -283,7 +295,7 @@ class SinglePlant:
         if engaged:
             base = self.base
             trigger = base.predict_state(nominal) if nominal is not None and in_x2 else states
-            self.controller.reset(base.state, base.scenario, trigger_state=trigger)
+            self.controller.reset(base.state, self.safe_scenario, trigger_state=trigger)
 
     def act(
         self, safe: bool, nominal: np.ndarray, clearance: float = -math.inf
@@ -292,7 +304,7 @@ class SinglePlant:
         if not safe:
             return nominal, True, False
         base = self.base
-        action = self.scaling.to_action(*self.controller.act(base.state, base.scenario))
+        action = self.scaling.to_action(*self.controller.act(base.state, self.safe_scenario))
         if not self.certify:
             return action, True, False
         if self.certified(action, clearance):
@@ -330,12 +342,36 @@ class BatchPlant:
         """Per robot: the safe controller's latch (whatever rows its ``latch_batch`` returns)."""
         self.dtype = base.single_action_space.dtype
         self.scaling = base.action_scaling
+        self.certify = True
+        """Whether applied actions are certified (the predictive trigger); set by the core."""
+        self._growth: np.ndarray | None = None
+        """Per robot, the growth of its obstacles for the safe controller [m]; None for none."""
+        self._safe_layouts: Any = None
 
     def zeros(self, dtype: type = float) -> np.ndarray:
         return np.zeros(self.base.num_envs, dtype=dtype)
 
+    @property
+    def safe_layouts(self) -> Any:
+        """The layouts the safe controller sees (:func:`_grown`; the env's own without growth)."""
+        return self.base.layouts if self._growth is None else self._safe_layouts
+
+    def refresh(self, starting: np.ndarray) -> None:
+        """Grow the layouts again, for robots that start an episode (and may have new ones)."""
+        if not self.certify or self.certificate.bound.zero or not np.any(starting):
+            return
+        layouts, growth = _grown(self.base.layouts, self.certificate, self.certify)
+        if growth.any():
+            self._safe_layouts, self._growth = layouts, growth
+        else:
+            self._safe_layouts, self._growth = None, None
+
+    def releasable(self, outputs: Any) -> np.ndarray:
+        """In X1 of the grown layouts: the release set of eq. (9) as the shield applies it."""
+        return outputs.in_x1 if self._growth is None else outputs.release_margin >= self._growth
+
     def read(self, actions: Any) -> np.ndarray:
-        return self.base.read_actions(actions).astype(self.dtype)
+        return read_nominal_batch(self.base, actions)
 
     def _slack(self, rows: np.ndarray, actions: np.ndarray, layouts: Any) -> np.ndarray:
         """The certificate's slack for ``rows`` (whose layouts are ``layouts``) under ``actions``."""
@@ -372,7 +408,7 @@ class BatchPlant:
         return self._rejects(np.arange(len(nominal)), nominal, self.base.layouts, clearance)
 
     def dwell_time(self) -> np.ndarray:
-        return self.controller.dwell_times(self.base.layouts)
+        return self.controller.dwell_times(self.safe_layouts)
 
     def latch(
         self,
@@ -389,7 +425,7 @@ class BatchPlant:
             if nominal is not None:
                 predicted = self._predict(rows, nominal[rows])
                 trigger = np.where(in_x2[rows, None], predicted, trigger)
-            fresh = self.controller.latch_batch(base.states[rows], _subset(base.layouts, rows), trigger)
+            fresh = self.controller.latch_batch(base.states[rows], _subset(self.safe_layouts, rows), trigger)
             if self.latch_rows is None or self.latch_rows.shape[1:] != fresh.shape[1:]:
                 self.latch_rows = np.zeros((base.num_envs, *fresh.shape[1:]))
             self.latch_rows[rows] = fresh
@@ -422,7 +458,7 @@ class BatchPlant:
         base = self.base
         states = base.states[rows]
         layouts = _subset(base.layouts, rows)
-        v, omega = self.controller.act_batch(states, self.latch_rows[rows], layouts)
+        v, omega = self.controller.act_batch(states, self.latch_rows[rows], _subset(self.safe_layouts, rows))
         applied = nominal.copy()
         candidate = self.scaling.to_action(v, omega)
         if self.certify:
@@ -458,6 +494,29 @@ class BatchPlant:
                 certified[bad_rows] = retreat_ok | stop_ok
         applied[rows] = candidate
         return applied, certified, fallback
+
+
+def _grown(
+    layouts: LayoutBatch, certificate: StepCertificate, certify: bool
+) -> tuple[LayoutBatch, np.ndarray]:
+    """The layouts the safe controller sees, and the growth per layout [m].
+
+    Every obstacle grows (ρ and R alike) by the certificate's
+    :meth:`~wrappers.certificate.StepCertificate.release_allowance`, within the layout's
+    :meth:`~multigoal_env.scenario.LayoutBatch.growth_room` (the goal stays in X1, the release
+    disks stay disjoint): the avoider's target B and its push-out lie beyond the grown release
+    circle, and the shield hands control back only there. Nothing grows without a declared
+    bound, or when the shield does not certify (the reactive trigger: the paper's sets).
+    """
+    n = len(layouts.goals)
+    rho = layouts.safety_distances
+    if not certify or certificate.bound.zero or rho.shape[1] == 0:
+        return layouts, np.zeros(n)
+    smallest = np.min(np.where(rho > 0.0, rho, np.inf), axis=1, initial=np.inf)
+    real = np.isfinite(smallest)
+    allowance = certificate.release_allowance(np.where(real, smallest, 1.0))
+    growth = np.where(real, np.minimum(allowance, layouts.growth_room()), 0.0)
+    return layouts.grown(growth), growth
 
 
 def _subset(layouts: Any, rows: np.ndarray) -> Any:
@@ -505,9 +564,10 @@ class ShieldCore:
         :param states: the current state(s) ``(x, y, θ)``.
         """
         where = ops_for(starting).where
+        self.plant.refresh(starting)
         if self.settings.dwell_time is None:
             self.dwell_time = where(starting, self.plant.dwell_time(), self.dwell_time)
-        in_x1 = outputs.in_x1
+        in_x1 = self.plant.releasable(outputs)
         self.mode = where(starting, where(in_x1, NOMINAL, SAFE), self.mode)
         self.switch_time = where(starting, time, self.switch_time)
         self.switch_count = where(starting, 0, self.switch_count)
@@ -527,7 +587,8 @@ class ShieldCore:
         leaves = in_x2 ^ True  # not in X2 (for a bool or a bool array)
         if self.settings.predictive:
             leaves = leaves | plant.rejects(nominal, outputs.clearance)
-        step = transition(self.mode, self.switch_time, time, outputs.in_x1, leaves, self.dwell_time)
+        releasable = plant.releasable(outputs)
+        step = transition(self.mode, self.switch_time, time, releasable, leaves, self.dwell_time)
         self.mode, self.switch_time = step.mode, step.switch_time
         self.switch_count = self.switch_count + step.switches
         # The state that left X2: the predicted one while the current one is inside (predictive).

@@ -16,9 +16,9 @@ from wrappers.shield import (
     ShieldCore,
     ShieldSettings,
     SinglePlant,
-    check_no_action_transform,
     check_safe_controller,
 )
+from wrappers.shielding import check_shielded_env
 
 __all__ = ["TRIGGERS", "SupervisorWrapper"]
 
@@ -74,11 +74,7 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
             disturbance_bound=disturbance_bound,
         )
         gym.Wrapper.__init__(self, env)
-        if not isinstance(env.unwrapped, MultigoalUnicycleEnv):
-            raise TypeError(
-                f"SupervisorWrapper wraps a MultigoalUnicycleEnv, actually: {type(env.unwrapped).__name__}"
-            )
-        check_no_action_transform(env, wrapper="SupervisorWrapper")
+        base = check_shielded_env(env, MultigoalUnicycleEnv, wrapper="SupervisorWrapper")
         settings = ShieldSettings(
             trigger=trigger,
             dwell_time=dwell_time,
@@ -90,7 +86,7 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
         self.safe_controller = check_safe_controller(safe_controller, batched=False)
         self.trigger = settings.trigger
         self.override_penalty = settings.override_penalty
-        self._base: MultigoalUnicycleEnv = env.unwrapped
+        self._base: MultigoalUnicycleEnv = base
         self.core = ShieldCore(
             SinglePlant(self._base, self.safe_controller, settings.certificate(self._base)), settings
         )

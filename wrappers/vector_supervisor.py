@@ -14,9 +14,9 @@ from wrappers.shield import (
     BatchSafeController,
     ShieldCore,
     ShieldSettings,
-    check_no_action_transform,
     check_safe_controller,
 )
+from wrappers.shielding import add_vector_info, check_shielded_env
 
 __all__ = ["VectorSupervisorWrapper"]
 
@@ -50,12 +50,7 @@ class VectorSupervisorWrapper(VectorWrapper):
         disturbance_bound: Any = "env",
     ) -> None:
         super().__init__(env)
-        if not isinstance(env.unwrapped, MultigoalUnicycleVectorEnv):
-            raise TypeError(
-                "VectorSupervisorWrapper wraps a MultigoalUnicycleVectorEnv, actually: "
-                f"{type(env.unwrapped).__name__}"
-            )
-        check_no_action_transform(env, wrapper="VectorSupervisorWrapper")
+        base = check_shielded_env(env, MultigoalUnicycleVectorEnv, wrapper="VectorSupervisorWrapper")
         settings = ShieldSettings(
             trigger=trigger,
             dwell_time=dwell_time,
@@ -67,7 +62,7 @@ class VectorSupervisorWrapper(VectorWrapper):
         self.safe_controller = check_safe_controller(safe_controller, batched=True)
         self.trigger = settings.trigger
         self.override_penalty = settings.override_penalty
-        self._base: MultigoalUnicycleVectorEnv = env.unwrapped
+        self._base: MultigoalUnicycleVectorEnv = base
         self.core = ShieldCore(
             BatchPlant(self._base, self.safe_controller, settings.certificate(self._base)), settings
         )
@@ -128,6 +123,4 @@ class VectorSupervisorWrapper(VectorWrapper):
         return obs, rewards, terminated, truncated, info
 
     def _add_masks(self, info: dict[str, Any], entries: dict[str, Any]) -> None:
-        info.update(entries)
-        for key in entries:
-            info["_" + key] = self._all
+        add_vector_info(info, entries, self._all)

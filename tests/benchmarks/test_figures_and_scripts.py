@@ -1,8 +1,11 @@
-"""The other commands end to end, on tiny inputs: the paper's figure, robustness, soak, models."""
+"""The other commands end to end, on tiny inputs: the paper's figure, robustness, soak, models,
+liveness."""
 
 import json
 
-from benchmarks import models, paper_figure, robustness, soak
+import pytest
+
+from benchmarks import liveness, models, paper_figure, robustness, soak
 from benchmarks.disturbance_sweep import sweep, where_the_shield_breaks
 
 
@@ -46,3 +49,14 @@ def test_models_table(capsys):
     printed = capsys.readouterr().out
     assert printed.count("| ppo-") == 4 * 2 + 4
     assert "python -m agents.train --algo ppo" in printed
+
+
+def test_liveness_command_tables_supervised_and_alone(tmp_path, capsys):
+    starts = liveness.band_starts(bearings=3, headings=1)
+    row = liveness.measure(0.2, "uniform", 0.25, supervised=True, seconds=20.0, starts=starts)
+    assert (row.runs, row.reached, row.violating) == (12, 12, 0) and row.latest <= 20.0
+    with pytest.raises(ValueError, match="Expected `model` in"):
+        liveness.measure(0.2, "gusty", 0.25, supervised=True, starts=starts)
+    with pytest.raises(SystemExit):
+        liveness.main(["--dt", "0"])
+    assert "--dt must be positive and finite, got 0.0" in capsys.readouterr().err

@@ -202,3 +202,28 @@ def test_layout_batch_take_selects_robots():
     for name in ("goals", "centers", "safety_distances", "release_distances"):
         np.testing.assert_array_equal(getattr(taken, name), getattr(layouts, name)[rows])
     assert taken.scenario(0) == layouts.scenario(3)
+
+
+def test_growth_room_is_half_the_goal_margin_and_a_quarter_of_the_narrowest_gap():
+    from multigoal_env.scenario import LayoutBatch
+
+    paper = LayoutBatch.from_scenarios([paper_scenario()])
+    np.testing.assert_allclose(paper.growth_room(), [0.5 * (math.sqrt(0.5) - 0.55)])
+    # Two obstacles whose release disks are 0.2 apart, the goal far away: the gap binds.
+    pair = Scenario(obstacles=(Obstacle((0.0, 5.0), 0.3, 0.4), Obstacle((1.0, 5.0), 0.3, 0.4)))
+    np.testing.assert_allclose(LayoutBatch.from_scenarios([pair]).growth_room(), [0.05])
+    empty = LayoutBatch.from_scenarios([Scenario(obstacles=())])
+    assert np.isinf(empty.growth_room()).all()
+
+
+@given(seed=st.integers(0, 2**16), share=st.floats(0.0, 0.999))
+def test_layouts_grown_within_their_room_are_valid_scenarios(seed, share):
+    layouts = ClutterGenerator().sample_batch(np.random.default_rng(seed), 4)
+    grown = layouts.grown(share * layouts.growth_room())
+    for i in range(4):
+        scenario = grown.scenario(i)  # validated: goal in X1, release disks disjoint
+        real = layouts.safety_distances[i] > 0.0
+        np.testing.assert_allclose(
+            scenario.release_distances - scenario.safety_distances,
+            (layouts.release_distances[i] - layouts.safety_distances[i])[real],
+        )

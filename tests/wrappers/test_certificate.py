@@ -156,3 +156,31 @@ def test_the_cheap_lower_bound_never_exceeds_the_exact_slack(x, y, theta, a0, a1
     cert = certificate(dt=dt, speed=d, turn_rate=d)
     v, w = 3.0 * a0, 6 * math.pi * a1
     assert cert.slack_lower_bound(clearance, v, 0.5) <= cert.slack((x, y, theta), v, w, ROWS) + 1e-12
+
+
+def test_the_release_allowance_is_the_tube_and_the_widest_margin():
+    assert certificate().release_allowance(0.5) == 0.0
+    c = certificate(dt=0.05, speed=0.5, turn_rate=0.5)
+    expected = c.bound.speed * c.dt + 3.0 * c.bound.turn_rate * 0.5 * c.dt**2 + c.margin(math.pi / 2, 0.5)
+    assert c.release_allowance(0.5) == pytest.approx(expected)
+
+
+def test_under_a_declared_bound_control_goes_back_only_beyond_the_grown_release_circle():
+    # In X1 but within the growth of the release circle: a robot does not leave mode 2 there.
+    env = SupervisorWrapper(MultigoalUnicycleEnv(scenario="paper", disturbance=UniformDisturbance(0.5, 0.5)))
+    env.reset(seed=0)
+    plant = env.core.plant
+    safe = plant.safe_scenario
+    growth = safe.release_distances[0] - PAPER.release_distances[0]
+    assert growth == pytest.approx(min(c_allowance(env), 0.5 * (math.sqrt(0.5) - 0.55)))
+    centre = np.array(PAPER.obstacles[0].center)
+    for distance, releasable in ((0.55 + 0.5 * growth, False), (0.55 + 1.01 * growth, True)):
+        state = (*(centre + distance * np.array([1.0, 0.0])), 0.0)
+        assert bool(plant.releasable(env.unwrapped.outputs_at(state))) is releasable
+    nominal = SupervisorWrapper(MultigoalUnicycleEnv(scenario="paper"))
+    nominal.reset(seed=0)
+    assert nominal.core.plant.safe_scenario is nominal.unwrapped.scenario
+
+
+def c_allowance(env):
+    return env.core.plant.certificate.release_allowance(0.5)

@@ -1,37 +1,10 @@
 """Liveness: every activation of the avoider ends in X1, and every supervised run reaches the goal,
 from the hysteresis band itself (on ρ to within 1 nm, inside the band, exactly on R)."""
 
-import math
-
 import pytest
 
-from agents import GoalStabilizer
-from agents.recording import record_episode
-from multigoal_env import MultigoalUnicycleEnv, UniformDisturbance
-from wrappers import SupervisorWrapper
-
-RHO, BIG_R, CENTRE = 0.5, 0.55, (0.5, 0.5)
-
-
-def band_starts(bearings=24, headings=6):
-    """Starts on ρ + 1 nm, in the middle of the band, on R and on R + 1 nm, every heading."""
-    starts = []
-    for radius in (RHO + 1e-9, 0.5 * (RHO + BIG_R), BIG_R, BIG_R + 1e-9):
-        for k in range(bearings):
-            b = 2 * math.pi * k / bearings
-            for h in range(headings):
-                theta = -math.pi + 2 * math.pi * h / headings
-                starts.append((CENTRE[0] + radius * math.cos(b), CENTRE[1] + radius * math.sin(b), theta))
-    return starts
-
-
-def run(starts, dt, disturbance=None):
-    env = SupervisorWrapper(MultigoalUnicycleEnv(scenario="paper", dt=dt, disturbance=disturbance))
-    policy = GoalStabilizer(scaling=env.unwrapped.action_scaling)
-    return [
-        record_episode(env, policy, seed=i, options={"state": s}, max_steps=round(30.0 / dt))
-        for i, s in enumerate(starts)
-    ]
+from benchmarks.liveness import band_starts, measure, run
+from multigoal_env import UniformDisturbance
 
 
 def check_live(trajectories):
@@ -52,6 +25,21 @@ def test_from_the_whole_band_every_run_reaches_the_goal(dt):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("dt", [0.2, 0.05])
-def test_from_the_band_under_a_bounded_uniform_disturbance_every_run_reaches_the_goal(dt):
-    check_live(run(band_starts(), dt, UniformDisturbance(speed=0.25, turn_rate=0.25)))
+@pytest.mark.parametrize(("dt", "bound"), [(0.2, 0.25), (0.2, 0.5), (0.05, 0.25), (0.05, 0.5)])
+def test_from_the_band_under_a_bounded_uniform_disturbance_every_run_reaches_the_goal(dt, bound):
+    # Within a minute: at dt = 0.2 the certificate's tube and margin (0.1 m and 0.135 m at
+    # D = 0.5) exceed the goal's room for the grown release set, and hand-backs are taken over
+    # again within a step or two; runs get there, slowly (the last after 47.8 s at D = 0.5).
+    check_live(run(band_starts(), dt, UniformDisturbance(speed=bound, turn_rate=bound), seconds=60.0))
+
+
+@pytest.mark.slow
+def test_under_a_constant_bias_every_run_ends_where_the_controller_alone_ends():
+    # Theorem 1's neighbourhood: a constant bias keeps the go-to-goal controller off the goal.
+    # Supervised, every run ends within the farthest final distance of the unsupervised runs
+    # (which cross the obstacle); without the shield's grown release set (a hand-back where the
+    # robust certificate takes over again at once) runs ended 1.35 m away.
+    alone = measure(0.05, "bias", 0.25, supervised=False, seconds=30.0)
+    supervised = measure(0.05, "bias", 0.25, supervised=True, seconds=30.0)
+    assert alone.violating > 0 and supervised.violating == 0
+    assert supervised.final_max <= alone.final_max + 0.01

@@ -1,0 +1,192 @@
+"""Liveness from the hysteresis band: does every supervised run reach the goal, and how late?
+
+``python -m benchmarks.liveness [--dt DT ...] [--bound D ...] [--seconds T] [--out FILE]``
+
+runs the paper's go-to-goal controller from 576 starts in the hysteresis band of the paper
+scenario (on ρ + 1 nm, inside the band, on R and on R + 1 nm; 24 bearings, 6 headings), under the
+default :class:`wrappers.SupervisorWrapper` and alone, with a uniform disturbance and with a
+constant bias of each bound ``D``, and prints, per row, how many runs reached the goal, the
+latest time one did, and the final distances to the goal. The controller alone crosses the
+obstacle (it violates), but its final distances are Theorem 1's neighbourhood that the supervised
+runs are held to. :func:`band_starts` and :func:`measure` are what ``tests/wrappers/test_liveness.py``
+runs too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["BAND", "LivenessRow", "band_starts", "main", "measure", "run"]
+
+BAND = (0.5, 0.55, (0.5, 0.5))
+"""ρ, R and the centre of the paper scenario's obstacle."""
+
+
+def band_starts(bearings: int = 24, headings: int = 6) -> list[tuple[float, float, float]]:
+    """Starts on ρ + 1 nm, in the middle of the band, on R and on R + 1 nm, every heading."""
+    rho, big_r, (c_x, c_y) = BAND
+    starts = []
+    for radius in (rho + 1e-9, 0.5 * (rho + big_r), big_r, big_r + 1e-9):
+        for k in range(bearings):
+            b = 2 * math.pi * k / bearings
+            for h in range(headings):
+                theta = -math.pi + 2 * math.pi * h / headings
+                starts.append((c_x + radius * math.cos(b), c_y + radius * math.sin(b), theta))
+    return starts
+
+
+def run(
+    starts: Sequence[Any],
+    dt: float,
+    disturbance: Any = None,
+    *,
+    supervised: bool = True,
+    seconds: float = 30.0,
+) -> list[Any]:
+    """The go-to-goal controller's :class:`~agents.recording.Trajectory` from each start.
+
+    :param starts: the start states.
+    :param dt: the control period [s].
+    :param disturbance: the env's disturbance model, or None.
+    :param supervised: under the default :class:`wrappers.SupervisorWrapper`.
+    :param seconds: the time limit [s].
+    """
+    from agents import GoalStabilizer
+    from agents.recording import record_episode
+    from multigoal_env import MultigoalUnicycleEnv
+    from wrappers import SupervisorWrapper
+
+    env: Any = MultigoalUnicycleEnv(
+        scenario="paper", dt=dt, disturbance=disturbance, terminate_on_violation=False
+    )
+    if supervised:
+        env = SupervisorWrapper(env)
+    policy = GoalStabilizer(scaling=env.unwrapped.action_scaling)
+    steps = round(seconds / dt)
+    return [
+        record_episode(env, policy, seed=i, options={"state": s}, max_steps=steps)
+        for i, s in enumerate(starts)
+    ]
+
+
+@dataclass(frozen=True)
+class LivenessRow:
+    """One row of the table.
+
+    :param dt: the control period [s].
+    :param model: ``"none"``, ``"uniform"`` or ``"bias"``.
+    :param bound: ``D`` (speed [m/s] and turn rate [rad/s] alike).
+    :param supervised: under the supervisor, or the controller alone.
+    :param runs: the number of starts.
+    :param reached: runs that reached the goal.
+    :param latest: the latest time a run reached it [s] (NaN if none did).
+    :param final_max: the largest final distance to the goal [m].
+    :param final_mean: the mean final distance [m].
+    :param violating: runs with a violating step.
+    """
+
+    dt: float
+    model: str
+    bound: float
+    supervised: bool
+    runs: int
+    reached: int
+    latest: float
+    final_max: float
+    final_mean: float
+    violating: int
+
+
+def measure(
+    dt: float, model: str, bound: float, *, supervised: bool, seconds: float = 60.0, starts: Any = None
+) -> LivenessRow:
+    """Run the band's starts and tally them.
+
+    :param dt: the control period [s].
+    :param model: ``"none"``, ``"uniform"`` or ``"bias"``.
+    :param bound: ``D``.
+    :param supervised: under the supervisor.
+    :param seconds: the time limit [s].
+    :param starts: the starts (default :func:`band_starts`).
+    """
+    from multigoal_env import ConstantBiasDisturbance, UniformDisturbance
+
+    models = {"none": None, "uniform": UniformDisturbance, "bias": ConstantBiasDisturbance}
+    if model not in models:
+        raise ValueError(f"Expected `model` in {tuple(models)}, actually: {model!r}")
+    disturbance = None if model == "none" else models[model](speed=bound, turn_rate=bound)
+    starts = band_starts() if starts is None else starts
+    trajectories = run(starts, dt, disturbance, supervised=supervised, seconds=seconds)
+    finals = np.array([t.y1[-1] for t in trajectories])
+    times = [t.times[-1] for t in trajectories if t.success]
+    return LivenessRow(
+        dt=dt,
+        model=model,
+        bound=bound,
+        supervised=supervised,
+        runs=len(trajectories),
+        reached=len(times),
+        latest=max(times) if times else math.nan,
+        final_max=float(finals.max()),
+        final_mean=float(finals.mean()),
+        violating=sum(bool(t.costs.any()) for t in trajectories),
+    )
+
+
+def markdown(rows: Sequence[LivenessRow]) -> str:
+    """The rows as a markdown table."""
+    lines = [
+        "| dt [s] | disturbance | D | shield | reached | latest [s] | final y1 max [m] "
+        "| final y1 mean [m] | violating |",
+        "|---:|---|---:|---|---:|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r.dt:g} | {r.model} | {r.bound:g} | {'supervised' if r.supervised else 'alone'} | "
+            f"{r.reached}/{r.runs} | {r.latest:.1f} | {r.final_max:.3f} | {r.final_mean:.3f} "
+            f"| {r.violating} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> list[LivenessRow]:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--dt", type=float, nargs="+", default=[0.2, 0.05])
+    parser.add_argument("--bound", type=float, nargs="+", default=[0.25, 0.5])
+    parser.add_argument("--models", nargs="+", choices=["uniform", "bias"], default=["uniform", "bias"])
+    parser.add_argument("--seconds", type=float, default=60.0, help="time limit of a run [s]")
+    parser.add_argument("--out", type=Path, default=None, help="write the rows as JSON here")
+    args = parser.parse_args(argv)
+    for name in ("dt", "bound"):
+        for value in getattr(args, name):
+            if not (math.isfinite(value) and value > 0.0):
+                parser.error(f"--{name} must be positive and finite, got {value}")
+    if not (math.isfinite(args.seconds) and args.seconds > 0.0):
+        parser.error(f"--seconds must be positive and finite, got {args.seconds}")
+    rows = []
+    for dt in args.dt:
+        for model in args.models:
+            for bound in args.bound:
+                for supervised in (True, False):
+                    rows.append(measure(dt, model, bound, supervised=supervised, seconds=args.seconds))
+    print(markdown(rows))
+    if args.out is not None:
+        from benchmarks.output import write_text_atomically
+
+        write_text_atomically(args.out, json.dumps([asdict(r) for r in rows], indent=2) + "\n")
+        print(f"wrote {args.out}")
+    return rows
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,98 @@
+"""What every shield is, whatever it decides with: the contract, the checks and the info keys.
+
+A *shield* is a wrapper whose ``step`` takes the **nominal** action (from whoever acts: an analytic
+controller, a learned policy, random actions) and hands the environment an action of its own. The
+project ships two kinds: the paper's switching supervisor (:class:`wrappers.SupervisorWrapper`,
+:class:`wrappers.VectorSupervisorWrapper`) and a control-barrier-function filter
+(:class:`wrappers.CBFSafetyFilter`, :class:`wrappers.VectorCBFSafetyFilter`). Both
+
+* read the nominal action exactly as the environment would apply it (validated, clipped to the
+  action box, cast to the action space's dtype: :func:`read_nominal`), so that what the shield
+  checks is what would happen;
+* refuse, at construction, an environment whose actions pass through a wrapper the shield cannot
+  see (:func:`check_shielded_env`);
+* report :data:`SHIELD_STEP_KEYS` in ``info`` on every step (arrays of one row per robot for the
+  vector shields, with Gymnasium's ``_key`` masks: :func:`add_vector_info`), beside their own keys.
+
+The harness measures every shield through these keys alone (the correction
+``|applied - nominal|``, the chattering of the applied action, the intervention share): it knows
+nothing of how a shield decides.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from multigoal_env.action import read_action
+
+__all__ = [
+    "SHIELD_STEP_KEYS",
+    "add_vector_info",
+    "check_no_action_transform",
+    "check_shielded_env",
+    "read_nominal",
+    "read_nominal_batch",
+]
+
+SHIELD_STEP_KEYS = ("nominal_action", "applied_action")
+"""What every shield adds to ``info`` on every step: the nominal action as the environment would
+have applied it, and the action it applied instead (equal when the shield let it through)."""
+
+
+def check_no_action_transform(env: Any, *, wrapper: str) -> None:
+    """``TypeError`` if an action wrapper stands between the shield and the base environment.
+
+    The shield predicts the step that the base environment takes under the action it hands
+    down; a wrapper in between that changes the action (``RescaleAction``, ``ClipAction``, any
+    ``gymnasium.ActionWrapper``) would make it certify one action while another is applied.
+    """
+    import gymnasium as gym
+
+    layer = env
+    while layer is not layer.unwrapped:
+        if isinstance(layer, (gym.ActionWrapper, gym.vector.VectorActionWrapper)):
+            raise TypeError(
+                f"{wrapper} must see the actions its environment applies, but {type(layer).__name__} "
+                "transforms them on the way down; wrap the shield inside it instead, e.g. "
+                f"{type(layer).__name__}({wrapper}(env), ...)"
+            )
+        layer = layer.env
+
+
+def check_shielded_env(env: Any, base_type: type, *, wrapper: str) -> Any:
+    """The base environment of ``env``, if it is a ``base_type`` that the shield sees whole.
+
+    :param env: what the shield wraps (possibly wrapped itself, e.g. ``gymnasium.make`` output).
+    :param base_type: the environment class the shield is written for.
+    :param wrapper: the shield's name, for the messages.
+    :raises TypeError: another kind of environment, or an action wrapper in between.
+    """
+    base = env.unwrapped
+    if not isinstance(base, base_type):
+        raise TypeError(f"{wrapper} wraps a {base_type.__name__}, actually: {type(base).__name__}")
+    check_no_action_transform(env, wrapper=wrapper)
+    return base
+
+
+def read_nominal(action: Any, dtype: Any) -> np.ndarray:
+    """One robot's nominal action as its environment applies it: ``(2,)`` of the action dtype."""
+    return np.array(read_action(action), dtype=dtype)
+
+
+def read_nominal_batch(base: Any, actions: Any) -> np.ndarray:
+    """A vector environment's nominal actions as it applies them: ``(n, 2)`` of the action dtype."""
+    return base.read_actions(actions).astype(base.single_action_space.dtype)
+
+
+def add_vector_info(info: dict[str, Any], entries: dict[str, Any], mask: np.ndarray) -> None:
+    """Put a vector shield's ``entries`` into ``info``, each with its Gymnasium ``_key`` mask.
+
+    :param info: the vector environment's step or reset ``info``.
+    :param entries: one array per key, a row per robot.
+    :param mask: the mask of every robot (read-only, shared).
+    """
+    info.update(entries)
+    for key in entries:
+        info["_" + key] = mask
