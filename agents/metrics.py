@@ -27,6 +27,10 @@ _MEASURES = (
     "overridden_share",
     "switches_per_episode",
     "final_distance",
+    "intervention_share",
+    "mean_correction",
+    "max_correction",
+    "chattering",
 )
 
 
@@ -92,6 +96,15 @@ class EpisodeStats:
     :param final_distance: ``y1`` at the end [m].
     :param uncertified_steps: steps whose applied action did not pass the shield's certificate
         (``info["certified"]`` False; 0 without a shield).
+    :param truncated: the episode ended by the time limit (not by reaching the goal or by a
+        violation that terminates).
+    :param intervened_steps: steps in which the shield changed the action (``applied_action`` ≠
+        ``nominal_action``; 0 without a shield).
+    :param correction: the sum over the steps of ``|applied - nominal|`` (Euclidean, in the
+        normalised action units of the action space).
+    :param max_correction: the largest ``|applied - nominal|`` of the episode.
+    :param chatter: the sum over the steps after the first of ``|a_t - a_{t-1}|`` of the applied
+        action.
     """
 
     seeds: np.ndarray
@@ -107,6 +120,11 @@ class EpisodeStats:
     switches: np.ndarray
     final_distance: np.ndarray
     uncertified_steps: np.ndarray
+    truncated: np.ndarray
+    intervened_steps: np.ndarray
+    correction: np.ndarray
+    max_correction: np.ndarray
+    chatter: np.ndarray
 
     def __len__(self) -> int:
         return len(self.seeds)
@@ -133,11 +151,19 @@ class Summary:
     :param overridden_share: overridden steps over all steps.
     :param switches_per_episode: mean supervisor switches.
     :param final_distance: mean ``y1`` at the end [m].
+    :param stuck: episodes that ended by the time limit with no violating step and without
+        reaching the goal (a shield that keeps the robot safe but in place: a CBF's undesired
+        equilibrium, a livelock).
+    :param intervention_share: steps in which the shield changed the action, over all steps.
+    :param mean_correction: mean ``|applied - nominal|`` over all steps (normalised units).
+    :param max_correction: largest ``|applied - nominal|`` of any step.
+    :param chattering: mean ``|a_t - a_{t-1}|`` of the applied action over consecutive steps.
     """
 
     episodes: int
     success: Rate
     failure: Rate
+    stuck: Rate
     violating_steps_per_episode: float
     max_violation_depth: float
     min_clearance: float
@@ -147,11 +173,15 @@ class Summary:
     overridden_share: float
     switches_per_episode: float
     final_distance: float
+    intervention_share: float
+    mean_correction: float
+    max_correction: float
+    chattering: float
 
     def as_dict(self) -> dict[str, Any]:
         """The metrics flat: each rate as ``<name>_rate``, ``<name>_low``, ``<name>_high``."""
         out: dict[str, Any] = {"episodes": self.episodes}
-        for name in ("success", "failure"):
+        for name in ("success", "failure", "stuck"):
             rate: Rate = getattr(self, name)
             low, high = rate.interval
             out[f"{name}_rate"] = rate.value
@@ -170,10 +200,13 @@ def summarize(stats: EpisodeStats) -> Summary:
     n = len(stats)
     succeeded = stats.time_to_goal[stats.success]
     steps = int(stats.steps.sum())
+    pairs = int(np.maximum(stats.steps - 1, 0).sum())
+    stuck = stats.truncated & ~stats.success & (stats.violating_steps == 0)
     return Summary(
         episodes=n,
         success=Rate(int(stats.success.sum()), n),
         failure=Rate(int((stats.violating_steps > 0).sum()), n),
+        stuck=Rate(int(stuck.sum()), n),
         violating_steps_per_episode=float(stats.violating_steps.mean()) if n else math.nan,
         max_violation_depth=float(stats.max_depth.max()) if n else math.nan,
         min_clearance=float(stats.min_clearance.min()) if n else math.nan,
@@ -183,4 +216,8 @@ def summarize(stats: EpisodeStats) -> Summary:
         overridden_share=float(stats.overridden_steps.sum() / steps) if steps else 0.0,
         switches_per_episode=float(stats.switches.mean()) if n else math.nan,
         final_distance=float(stats.final_distance.mean()) if n else math.nan,
+        intervention_share=float(stats.intervened_steps.sum() / steps) if steps else 0.0,
+        mean_correction=float(stats.correction.sum() / steps) if steps else 0.0,
+        max_correction=float(stats.max_correction.max()) if n else math.nan,
+        chattering=float(stats.chatter.sum() / pairs) if pairs else 0.0,
     )

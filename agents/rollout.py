@@ -145,15 +145,46 @@ class EpisodeAccumulator:
         self.length = np.zeros(n)
         self.time_to_goal = np.full(n, math.nan)
         self.final = np.full(n, math.nan)
+        self.truncated = np.zeros(n, dtype=bool)
+        self.intervened = np.zeros(n, dtype=np.int64)
+        self.correction = np.zeros(n)
+        self.max_correction = np.zeros(n)
+        self.chatter = np.zeros(n)
         self._positions = np.zeros((n, 2))
+        self._previous: np.ndarray | None = None
 
     def start(self, info: dict[str, Any], positions: np.ndarray) -> None:
         self.clearance = np.asarray(info["clearance"], dtype=float).copy()
         self.final = np.asarray(info["y1"], dtype=float).copy()
         self._positions = np.array(positions, dtype=float)
 
-    def add(self, info: dict[str, Any], positions: np.ndarray, terminated: Any, truncated: Any) -> None:
+    def add(
+        self,
+        info: dict[str, Any],
+        positions: np.ndarray,
+        terminated: Any,
+        truncated: Any,
+        actions: Any = None,
+    ) -> None:
+        """One step: its ``info``, the positions after it, the end flags, and the actions the
+        policy gave (for the correction and the chattering: the shield's ``nominal_action`` and
+        ``applied_action`` when it reports them, else these, applied as they are)."""
         active = self.active
+        if "applied_action" in info:
+            nominal = np.asarray(info["nominal_action"], dtype=float)
+            applied = np.asarray(info["applied_action"], dtype=float)
+        elif actions is not None:
+            nominal = applied = np.clip(np.asarray(actions, dtype=float).reshape(len(active), -1), -1.0, 1.0)
+        else:
+            nominal = applied = None
+        if applied is not None:
+            change = np.hypot(*(applied - nominal).T)
+            self.intervened += (change > 0.0) & active
+            self.correction += np.where(active, change, 0.0)
+            self.max_correction = np.maximum(self.max_correction, np.where(active, change, 0.0))
+            if self._previous is not None:
+                self.chatter += np.where(active, np.hypot(*(applied - self._previous).T), 0.0)
+            self._previous = applied
         positions = np.asarray(positions, dtype=float)
         moved = np.hypot(*(positions - self._positions).T)
         self._positions = positions.copy()
@@ -174,6 +205,7 @@ class EpisodeAccumulator:
         self.success |= reached
         self.time_to_goal = np.where(reached, info["time"], self.time_to_goal)
         self.final = np.where(done, info["y1"], self.final)
+        self.truncated |= done & ~np.asarray(terminated, dtype=bool)
         self.active = active & ~done
 
     def finish(self) -> EpisodeStats:
@@ -191,6 +223,11 @@ class EpisodeAccumulator:
             switches=self.switches,
             final_distance=self.final,
             uncertified_steps=self.uncertified,
+            truncated=self.truncated,
+            intervened_steps=self.intervened,
+            correction=self.correction,
+            max_correction=self.max_correction,
+            chatter=self.chatter,
         )
 
 
@@ -207,7 +244,7 @@ def _run_batch(env: Any, policy: Policy, seed: int, keep: int) -> tuple[EpisodeS
         actions, _ = policy.predict(obs, episode_start=episode_start, deterministic=True)
         episode_start = np.zeros(n, dtype=bool)
         obs, _, terminated, truncated, info = env.step(actions)
-        tally.add(info, base.states[:, :2], terminated, truncated)
+        tally.add(info, base.states[:, :2], terminated, truncated, actions)
         if keep:
             trail.append(base.states[:keep, :2].copy())
             trail_modes.append(np.asarray(info.get("supervisor_mode", np.ones(n, dtype=int)))[:keep].copy())

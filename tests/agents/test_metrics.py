@@ -47,6 +47,11 @@ def two_episodes():
         switches=np.array([2, 2]),
         final_distance=np.array([0.03, 2.7]),
         uncertified_steps=np.array([0, 0]),
+        truncated=np.array([False, True]),
+        intervened_steps=np.array([1, 2]),
+        correction=np.array([1.0, 2.0]),
+        max_correction=np.array([1.0, 1.5]),
+        chatter=np.array([0.5, 1.0]),
     )
 
 
@@ -63,6 +68,11 @@ def test_summary_of_two_episodes():
     assert s.overridden_share == pytest.approx(2 / 5)
     assert s.switches_per_episode == 2.0
     assert s.final_distance == pytest.approx((0.03 + 2.7) / 2)
+    assert (s.stuck.k, s.stuck.n) == (1, 2)  # the second: truncated, safe, not at the goal
+    assert s.intervention_share == pytest.approx(3 / 5)
+    assert s.mean_correction == pytest.approx(3.0 / 5)
+    assert s.max_correction == 1.5
+    assert s.chattering == pytest.approx(1.5 / 3)  # over (2 - 1) + (3 - 1) consecutive pairs
 
 
 def test_summary_as_dict_keeps_the_csv_columns_in_order():
@@ -74,6 +84,9 @@ def test_summary_as_dict_keeps_the_csv_columns_in_order():
         "failure_rate",
         "failure_low",
         "failure_high",
+        "stuck_rate",
+        "stuck_low",
+        "stuck_high",
         "violating_steps_per_episode",
         "max_violation_depth",
         "min_clearance",
@@ -83,6 +96,10 @@ def test_summary_as_dict_keeps_the_csv_columns_in_order():
         "overridden_share",
         "switches_per_episode",
         "final_distance",
+        "intervention_share",
+        "mean_correction",
+        "max_correction",
+        "chattering",
     ]
 
 

@@ -12,8 +12,10 @@ from agents.rollout import EpisodeAccumulator, evaluate
 from multigoal_env import UniformDisturbance
 
 
-def step_info(*, cost, depth, clearance, success, time, y1, overridden, switches):
+def step_info(*, cost, depth, clearance, success, time, y1, overridden, switches, nominal, applied):
     return {
+        "nominal_action": np.array(nominal, dtype=float),
+        "applied_action": np.array(applied, dtype=float),
         "cost": np.array(cost, dtype=float),
         "violation_depth": np.array(depth, dtype=float),
         "clearance": np.array(clearance, dtype=float),
@@ -40,6 +42,8 @@ def hand_built():
         y1=[1.0, 2.9],
         overridden=[True, False],
         switches=[1, 0],
+        nominal=[[1.0, 0.0], [0.5, 0.5]],
+        applied=[[0.0, 0.0], [0.5, 0.5]],
     )
     second = step_info(
         cost=[0, 0],
@@ -50,6 +54,8 @@ def hand_built():
         y1=[0.03, 2.8],
         overridden=[False, False],
         switches=[1, 0],
+        nominal=[[0.0, 0.0], [0.5, 0.5]],
+        applied=[[0.0, 0.0], [0.5, 0.5]],
     )
     third = step_info(
         cost=[1, 0],
@@ -60,6 +66,8 @@ def hand_built():
         y1=[0.5, 2.7],
         overridden=[True, True],
         switches=[2, 2],
+        nominal=[[1.0, 1.0], [1.0, 1.0]],
+        applied=[[0.0, 0.0], [-0.1, 0.5]],
     )
     tally.add(first, np.array([[3.0, 4.0], [1.0, 2.0]]), terminated=no, truncated=no)
     tally.add(second, np.array([[3.0, 4.0], [1.0, 3.0]]), terminated=yes, truncated=no)
@@ -81,6 +89,34 @@ def test_accumulator_on_hand_built_episodes():
     np.testing.assert_array_equal(stats.overridden_steps, [1, 1])
     np.testing.assert_array_equal(stats.switches, [2, 2])
     np.testing.assert_allclose(stats.final_distance, [0.03, 2.7])
+    np.testing.assert_array_equal(stats.truncated, [False, True])
+    # Corrections |applied - nominal|: 1, 0 (then ignored) and 0, 0, |(-1.1, -0.5)|.
+    np.testing.assert_array_equal(stats.intervened_steps, [1, 1])
+    np.testing.assert_allclose(stats.correction, [1.0, math.hypot(1.1, 0.5)])
+    np.testing.assert_allclose(stats.max_correction, [1.0, math.hypot(1.1, 0.5)])
+    # Chattering of the applied actions: 0 for the first; 0, then |(-0.6, 0)| for the second.
+    np.testing.assert_allclose(stats.chatter, [0.0, 0.6])
+
+
+def test_without_a_shield_the_given_actions_are_applied_and_nothing_is_corrected():
+    tally = EpisodeAccumulator(np.array([1]))
+    tally.start({"clearance": [1.0], "y1": [2.0]}, np.zeros((1, 2)))
+    info = {
+        key: np.asarray(value)
+        for key, value in {
+            "cost": [0.0],
+            "violation_depth": [0.0],
+            "clearance": [1.0],
+            "is_success": [False],
+            "time": [0.05],
+            "y1": [2.0],
+        }.items()
+    }
+    tally.add(info, np.zeros((1, 2)), [False], [False], np.array([[2.0, 0.0]]))  # clipped to 1
+    tally.add(info, np.zeros((1, 2)), [False], [True], np.array([[0.0, 0.0]]))
+    stats = tally.finish()
+    assert stats.intervened_steps[0] == 0 and stats.correction[0] == 0.0
+    assert stats.chatter[0] == pytest.approx(1.0)
 
 
 def test_episode_k_starts_where_the_single_env_seeded_base_plus_k_does():
