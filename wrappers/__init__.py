@@ -1,5 +1,6 @@
-"""The shields: the paper's plant-agnostic switching rule, the shield core, and the supervisor
-wrappers for the single and the vector environment.
+"""The shields: the paper's plant-agnostic switching rule, the shield core, the supervisor
+wrappers for the single and the vector environment, and the control-barrier-function filter
+beside them (the standard alternative, on the same contract: :mod:`wrappers.shielding`).
 
 ``SB3VecEnv``, the adapter that lets Stable-Baselines3 train on the native vector environment,
 belongs to the harness: it is reachable as ``wrappers.SB3VecEnv`` but imported (with
@@ -8,6 +9,8 @@ Stable-Baselines3 and torch) only when first asked for.
 
 from typing import Any
 
+from wrappers.cbf import CBFParameters
+from wrappers.cbf_filter import CBFSafetyFilter, VectorCBFSafetyFilter
 from wrappers.shield import BatchSafeController, SafeController, ShieldCore, ShieldSettings
 from wrappers.supervisor import NOMINAL, SAFE, Supervisor, Transition, transition
 from wrappers.supervisor_wrapper import TRIGGERS, SupervisorWrapper
@@ -18,6 +21,8 @@ __all__ = [
     "SAFE",
     "TRIGGERS",
     "BatchSafeController",
+    "CBFParameters",
+    "CBFSafetyFilter",
     "SB3VecEnv",
     "SafeController",
     "ShieldCore",
@@ -25,6 +30,7 @@ __all__ = [
     "Supervisor",
     "SupervisorWrapper",
     "Transition",
+    "VectorCBFSafetyFilter",
     "VectorSupervisorWrapper",
     "transition",
 ]
