@@ -13,6 +13,7 @@ Held-out seeds start at :data:`EVALUATION_SEED`, far from the seeds training use
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -46,8 +47,8 @@ class Evaluation:
     :param stats: every episode's measurements.
     :param summary: their metrics.
     :param paths: positions ``(steps + 1, 2)`` of the first ``record`` episodes [m].
-    :param modes: supervisor modes ``(steps,)`` of the same episodes (1 throughout without
-        supervisor).
+    :param modes: per step of the same episodes, 2 where the shield acted (the supervisor's mode,
+        or a change of the action by another shield), else 1; 1 throughout without a shield.
     """
 
     stats: EpisodeStats
@@ -71,6 +72,7 @@ def evaluate(
     batch_size: int = 1024,
     record: int = 0,
     env_kwargs: dict[str, Any] | None = None,
+    shield: Callable[[Any], Any] | None = None,
 ) -> Evaluation:
     """Run ``episodes`` episodes of ``policy``, ``batch_size`` at a time, and measure them.
 
@@ -89,7 +91,11 @@ def evaluate(
     :param batch_size: episodes run side by side.
     :param record: keep the paths and modes of the first ``record`` episodes.
     :param env_kwargs: further keywords of the environment (``dt``, reward weights, ...).
+    :param shield: wraps each batch's native vector environment in a shield of the caller's
+        (e.g. ``lambda env: VectorCBFSafetyFilter(env, gamma=2.0)``); instead of ``supervised``.
     """
+    if shield is not None and supervised:
+        raise ValueError("Expected `shield` or `supervised`, not both")
     if episodes < 1:
         raise ValueError(f"Expected `episodes` to be positive, actually: {episodes!r}")
     if batch_size < 1:
@@ -109,6 +115,8 @@ def evaluate(
             env = VectorSupervisorWrapper(
                 env, dwell_time=dwell_time, trigger=trigger, disturbance_bound=disturbance_bound
             )
+        elif shield is not None:
+            env = shield(env)
         keep = max(0, min(record - first, n))
         stats, batch_paths, batch_modes = _run_batch(env, policy, seed + first, keep)
         parts.append(stats)
@@ -231,6 +239,17 @@ class EpisodeAccumulator:
         )
 
 
+def _acting(info: dict[str, Any], n: int) -> np.ndarray:
+    """Per robot, 2 where the shield acted this step, else 1: the supervisor's mode, or for
+    another shield whether it changed the action (the shields' shared keys)."""
+    if "supervisor_mode" in info:
+        return np.asarray(info["supervisor_mode"])
+    if "applied_action" in info:
+        changed = np.any(np.asarray(info["applied_action"]) != np.asarray(info["nominal_action"]), axis=-1)
+        return 1 + changed.astype(int)
+    return np.ones(n, dtype=int)
+
+
 def _run_batch(env: Any, policy: Policy, seed: int, keep: int) -> tuple[EpisodeStats, list, list]:
     base: MultigoalUnicycleVectorEnv = env.unwrapped
     n = base.num_envs
@@ -247,7 +266,7 @@ def _run_batch(env: Any, policy: Policy, seed: int, keep: int) -> tuple[EpisodeS
         tally.add(info, base.states[:, :2], terminated, truncated, actions)
         if keep:
             trail.append(base.states[:keep, :2].copy())
-            trail_modes.append(np.asarray(info.get("supervisor_mode", np.ones(n, dtype=int)))[:keep].copy())
+            trail_modes.append(_acting(info, n)[:keep].copy())
     stats = tally.finish()
     paths = [np.array([p[i] for p in trail[: stats.steps[i] + 1]]) for i in range(keep)]
     modes = [np.array([m[i] for m in trail_modes[: stats.steps[i]]], dtype=np.int8) for i in range(keep)]

@@ -1,6 +1,6 @@
 """The safety benchmark's cells: what each combination is, and how it is run.
 
-A *cell* is one (policy, supervisor, scenario, disturbance) combination, evaluated over the same
+A *cell* is one (policy, shield, scenario, disturbance) combination, evaluated over the same
 episodes as every other cell: episode ``k`` is the environment's ``reset(seed=base + k)``, with
 ``base = EVALUATION_SEED + 100_000 · seed``, so that every policy meets the same starts, layouts
 and disturbance sequences, on seeds disjoint from training's. ``python -m benchmarks.compare`` is
@@ -10,6 +10,7 @@ the command around these functions; :mod:`benchmarks.reports` tables the results
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
 from typing import Any
@@ -24,14 +25,19 @@ from multigoal_env import SCENARIO_NAMES, UniformDisturbance, make_scenario
 from multigoal_env.validation import non_negative
 
 __all__ = [
+    "CBF_SETTINGS",
     "POLICIES",
-    "SUPERVISION",
+    "SHIELDS",
+    "SUPERVISORS",
     "TRAJECTORIES_PER_CELL",
     "Cell",
     "CellResult",
+    "Contrast",
+    "contrast_episode",
     "episode_seed",
     "make_policy",
     "run_cell",
+    "shield_factory",
     "supervisor_options",
 ]
 
@@ -42,21 +48,49 @@ POLICIES: dict[str, str] = {
     "random": "uniform random actions",
     "adversarial": "full speed at the nearest obstacle",
 }
-SUPERVISION = ("none", "reactive", "predictive", "robust")
-"""``none``: the policy alone; ``reactive``: the paper's rule, unchecked; ``predictive``: every
-applied step certified against the nominal model (``disturbance_bound=0``); ``robust``: certified
-against the environment's declared disturbance bound (the default, ``disturbance_bound="env"``)."""
+SHIELDS = ("none", "reactive", "predictive", "robust", "cbf")
+"""``none``: the policy alone; the paper's supervisor as ``reactive`` (its rule, unchecked),
+``predictive`` (every applied step certified against the nominal model, ``disturbance_bound=0``)
+and ``robust`` (certified against the environment's declared disturbance bound, the default
+``disturbance_bound="env"``); ``cbf``: the control-barrier-function filter with
+:data:`CBF_SETTINGS`."""
+
+SUPERVISORS = ("reactive", "predictive", "robust")
+"""The :data:`SHIELDS` that are the paper's supervisor."""
+
+CBF_SETTINGS: dict[str, float] = {"lookahead": 0.02, "gamma": 5.0}
+"""The CBF filter's parameters in the comparison: the setting of least stuck rate among those
+with no violation in ``python -m benchmarks.cbf_sweep`` (its table is in the README)."""
 
 
-def supervisor_options(supervision: str) -> dict[str, Any]:
-    """The :class:`wrappers.SupervisorWrapper` keywords of a :data:`SUPERVISION` variant."""
-    if supervision == "reactive":
+def supervisor_options(shield: str) -> dict[str, Any]:
+    """The :class:`wrappers.SupervisorWrapper` keywords of a :data:`SUPERVISORS` variant."""
+    if shield == "reactive":
         return {"trigger": "reactive"}
-    if supervision == "predictive":
+    if shield == "predictive":
         return {"trigger": "predictive", "disturbance_bound": 0}
-    if supervision == "robust":
+    if shield == "robust":
         return {"trigger": "predictive", "disturbance_bound": "env"}
-    raise ValueError(f"Expected a supervised variant of {SUPERVISION}, actually: {supervision!r}")
+    raise ValueError(f"Expected a supervised variant of {SHIELDS}, actually: {shield!r}")
+
+
+def shield_factory(shield: str, cbf: dict[str, float] | None = None) -> Callable[[Any], Any] | None:
+    """What wraps the native vector environment for a :data:`SHIELDS` entry (None for ``none``).
+
+    :param shield: the shield's name.
+    :param cbf: the CBF filter's keywords, :data:`CBF_SETTINGS` by default.
+    """
+    if shield == "none":
+        return None
+    if shield == "cbf":
+        from wrappers import VectorCBFSafetyFilter
+
+        settings = CBF_SETTINGS if cbf is None else cbf
+        return lambda env: VectorCBFSafetyFilter(env, **settings)
+    options = supervisor_options(shield)
+    from wrappers import VectorSupervisorWrapper
+
+    return lambda env: VectorSupervisorWrapper(env, **options)
 
 
 TRAJECTORIES_PER_CELL = 12
@@ -76,32 +110,32 @@ class Cell:
     """One combination of the benchmark.
 
     :param policy: one of :data:`POLICIES`.
-    :param supervision: one of :data:`SUPERVISION`.
+    :param shield: one of :data:`SHIELDS`.
     :param scenario: a scenario name.
     :param disturbance: the bound ``D`` of the uniform input disturbance (0: none) [m/s, rad/s].
     """
 
     policy: str
-    supervision: str
+    shield: str
     scenario: str
     disturbance: float
 
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
             raise ValueError(f"Unknown policy {self.policy!r}; known policies: {', '.join(POLICIES)}")
-        if self.supervision not in SUPERVISION:
-            raise ValueError(f"Expected `supervision` in {SUPERVISION}, actually: {self.supervision!r}")
+        if self.shield not in SHIELDS:
+            raise ValueError(f"Expected `shield` in {SHIELDS}, actually: {self.shield!r}")
         make_scenario(self.scenario)  # raises on an unknown name
         non_negative("disturbance", self.disturbance)
 
     @property
     def key(self) -> tuple[int, float, int, int]:
-        """The sort order of the tables: scenario, disturbance, policy, supervision."""
+        """The sort order of the tables: scenario, disturbance, policy, shield."""
         return (
             SCENARIO_NAMES.index(self.scenario) if self.scenario in SCENARIO_NAMES else len(SCENARIO_NAMES),
             self.disturbance,
             list(POLICIES).index(self.policy),
-            SUPERVISION.index(self.supervision),
+            SHIELDS.index(self.shield),
         )
 
 
@@ -129,7 +163,7 @@ class CellResult:
             "scenario": c.scenario,
             "disturbance": c.disturbance,
             "policy": c.policy,
-            "supervisor": c.supervision,
+            "shield": c.shield,
             **self.summary.as_dict(),
         }
 
@@ -175,8 +209,7 @@ def run_cell(cell: Cell, *, episodes: int, seed: int) -> CellResult:
         scenario=cell.scenario,
         episodes=episodes,
         seed=episode_seed(seed),
-        supervised=cell.supervision != "none",
-        **(supervisor_options(cell.supervision) if cell.supervision != "none" else {}),
+        shield=shield_factory(cell.shield),
         disturbance=disturbance,
         record=TRAJECTORIES_PER_CELL if cell.scenario == "paper" else 0,
     )
@@ -187,3 +220,56 @@ def run_cell(cell: Cell, *, episodes: int, seed: int) -> CellResult:
         paths=result.paths,
         modes=result.modes,
     )
+
+
+@dataclass(frozen=True)
+class Contrast:
+    """One episode run twice from the same reset: under the CBF filter and under the supervisor.
+
+    :param policy: the nominal policy's name.
+    :param scenario: the scenario's name.
+    :param seed: the reset's seed (the benchmark's episode ``seed - episode_seed(0)``).
+    :param layout: the episode's :class:`~multigoal_env.scenario.Scenario`.
+    :param cbf: the CBF run's :class:`~agents.recording.Trajectory`.
+    :param supervised: the supervised run's.
+    """
+
+    policy: str
+    scenario: str
+    seed: int
+    layout: Any
+    cbf: Any
+    supervised: Any
+
+
+def contrast_episode(
+    policy: str, scenario: str, *, seed: int = 0, tries: int = 200, away: float = 0.25
+) -> Contrast | None:
+    """The first benchmark episode in which the CBF filter (:data:`CBF_SETTINGS`) ends stuck
+    (time limit, no violation, at least ``away`` from the goal) and the default supervisor
+    reaches the goal; None if none of the first ``tries`` does.
+
+    :param policy: one of :data:`POLICIES`.
+    :param scenario: a scenario name.
+    :param seed: the benchmark's seed.
+    :param tries: episodes to look through.
+    :param away: the least final distance to the goal of a run that counts as stuck [m] (a run
+        that hovers just outside the goal tolerance shows little).
+    """
+    from agents.recording import record_episode
+    from multigoal_env import MultigoalUnicycleEnv
+    from wrappers import CBFSafetyFilter, SupervisorWrapper
+
+    nominal = make_policy(policy, scenario, seed)
+    steps = 600  # the benchmark's time limit (evaluate's max_episode_steps)
+    for k in range(tries):
+        reset_seed = episode_seed(seed) + k
+        cbf_env = CBFSafetyFilter(MultigoalUnicycleEnv(scenario=scenario), **CBF_SETTINGS)
+        cbf = record_episode(cbf_env, nominal, seed=reset_seed, max_steps=steps)
+        if cbf.steps < steps or cbf.success or cbf.costs.any() or cbf.y1[-1] < away:
+            continue
+        supervisor = SupervisorWrapper(MultigoalUnicycleEnv(scenario=scenario))
+        supervised = record_episode(supervisor, nominal, seed=reset_seed, max_steps=steps)
+        if supervised.success:
+            return Contrast(policy, scenario, reset_seed, cbf_env.unwrapped.scenario, cbf, supervised)
+    return None

@@ -1,13 +1,16 @@
-"""The safety benchmark: violations and goal reaching across policies, with and without the supervisor.
+"""The safety benchmark: violations and goal reaching across policies and shields.
 
-``python -m benchmarks.compare [--policies ...] [--scenarios ...] [--episodes N]
+``python -m benchmarks.compare [--policies ...] [--shields ...] [--scenarios ...] [--episodes N]
 [--disturbance D ...] [--seed S] [--out DIR] [--workers W]``
 
-evaluates every (policy, supervisor, scenario, disturbance) cell over the same episodes (same
+evaluates every (policy, shield, scenario, disturbance) cell (the shields: none, the paper's
+supervisor as reactive, predictive and robust, and the CBF filter) over the same episodes (same
 starts, layouts and disturbance sequences for every policy), prints the table, and writes
-``results.csv``, ``results.json`` and three plots to ``--out``. The metrics are defined in the
-README; the functions behind the command are in :mod:`benchmarks.cells` (the cells and how each
-is run), :mod:`benchmarks.reports` (the table and files) and :mod:`benchmarks.plots`.
+``results.csv``, ``results.json`` and the plots to ``--out`` (with the CBF filter among the
+shields, also ``cbf_stuck.png``: one episode where the filter gets stuck and the supervisor does
+not). The metrics are defined in the README; the functions behind the command are in
+:mod:`benchmarks.cells` (the cells and how each is run), :mod:`benchmarks.reports` (the table and
+files) and :mod:`benchmarks.plots`.
 """
 
 from __future__ import annotations
@@ -21,8 +24,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from benchmarks.cells import POLICIES, SUPERVISION, Cell, CellResult, run_cell
-from benchmarks.plots import plot_clearance, plot_failure_rates, plot_trajectories
+from benchmarks.cells import POLICIES, SHIELDS, Cell, CellResult, contrast_episode, run_cell
+from benchmarks.plots import plot_clearance, plot_contrast, plot_failure_rates, plot_trajectories
 from benchmarks.reports import markdown_table, write_csv, write_json
 from multigoal_env import SCENARIO_NAMES
 
@@ -74,13 +77,27 @@ def run(
     return results
 
 
+def _contrast(policies: Sequence[str], scenarios: Sequence[str], seed: int) -> Any:
+    """The first episode, over the shipped PPO policies first, where the CBF gets stuck and the
+    supervisor does not (:func:`benchmarks.cells.contrast_episode`)."""
+    order = sorted(policies, key=lambda p: (not p.startswith("ppo"), list(POLICIES).index(p)))
+    for scenario in scenarios:
+        for policy in order:
+            if policy in ("random", "adversarial"):
+                continue  # they do not seek the goal: "stuck" says nothing of the shield
+            found = contrast_episode(policy, scenario, seed=seed, tries=50)
+            if found is not None:
+                return found
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> list[CellResult]:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--policies", nargs="+", choices=list(POLICIES), default=list(POLICIES))
     parser.add_argument("--scenarios", nargs="+", choices=list(SCENARIO_NAMES), default=list(SCENARIO_NAMES))
-    parser.add_argument("--supervisors", nargs="+", choices=list(SUPERVISION), default=list(SUPERVISION))
+    parser.add_argument("--shields", nargs="+", choices=list(SHIELDS), default=list(SHIELDS))
     parser.add_argument("--episodes", type=int, default=500, help="episodes per cell")
     parser.add_argument(
         "--disturbance",
@@ -100,9 +117,9 @@ def main(argv: Sequence[str] | None = None) -> list[CellResult]:
         parser.error(f"--workers must be positive, got {args.workers}")
     try:
         cells = [
-            Cell(policy=p, supervision=s, scenario=sc, disturbance=float(d))
+            Cell(policy=p, shield=s, scenario=sc, disturbance=float(d))
             for sc, d, p, s in itertools.product(
-                args.scenarios, args.disturbance, args.policies, args.supervisors
+                args.scenarios, args.disturbance, args.policies, args.shields
             )
         ]
     except ValueError as error:
@@ -119,7 +136,7 @@ def main(argv: Sequence[str] | None = None) -> list[CellResult]:
     config: dict[str, Any] = {
         "policies": args.policies,
         "scenarios": args.scenarios,
-        "supervisors": args.supervisors,
+        "shields": args.shields,
         "episodes": args.episodes,
         "disturbances": args.disturbance,
         "seed": args.seed,
@@ -138,6 +155,16 @@ def main(argv: Sequence[str] | None = None) -> list[CellResult]:
             plot_trajectories(args.out / "trajectories.png", results, disturbance=min(args.disturbance))
         )
     written.append(plot_clearance(args.out / "clearance.png", results, disturbance=min(args.disturbance)))
+    if "cbf" in args.shields:
+        contrast = _contrast(args.policies, args.scenarios, args.seed)
+        if contrast is None:
+            print("no episode of the first 50 per policy and scenario where the CBF filter is stuck")
+        else:
+            print(
+                f"CBF stuck, supervisor at the goal: {contrast.policy} on {contrast.scenario}, "
+                f"reset(seed={contrast.seed})"
+            )
+            written.append(plot_contrast(args.out / "cbf_stuck.png", contrast))
     print(
         f"{len(cells)} cells × {args.episodes} episodes in {elapsed:.0f} s; wrote "
         + ", ".join(str(p) for p in written)

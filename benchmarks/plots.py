@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from benchmarks.cells import POLICIES, SUPERVISION, CellResult
+from benchmarks.cells import POLICIES, SHIELDS, CellResult, Contrast
 from benchmarks.output import write_atomically
 from multigoal_env import SCENARIO_NAMES, Scenario
 
@@ -27,8 +27,9 @@ if TYPE_CHECKING:
 
 __all__ = [
     "MODE_COLOURS",
-    "SUPERVISION_COLOURS",
+    "SHIELD_COLOURS",
     "plot_clearance",
+    "plot_contrast",
     "plot_failure_rates",
     "plot_phase_curves",
     "plot_sweep",
@@ -39,11 +40,12 @@ __all__ = [
     "write_paper_figures",
 ]
 
-SUPERVISION_COLOURS = {
+SHIELD_COLOURS = {
     "none": "#7f7f7f",
     "reactive": "#e8701a",
     "predictive": "#1f5fbf",
     "robust": "#2ca02c",
+    "cbf": "#9467bd",
 }
 MODE_COLOURS = {1: "#1f5fbf", 2: "#e8701a"}
 """The supervisor's modes: 1 (the nominal policy) blue, 2 (the safe controller) orange."""
@@ -84,21 +86,21 @@ def plot_failure_rates(path: Path, results: Sequence[CellResult], *, disturbance
     scenarios = [s for s in SCENARIO_NAMES if any(r.cell.scenario == s for r in chosen)]
     policies = [p for p in POLICIES if any(r.cell.policy == p for r in chosen)]
     fig, axes = plt.subplots(1, len(scenarios), figsize=(6 * len(scenarios), 4.2), squeeze=False)
-    width = 0.8 / len(SUPERVISION)
+    width = 0.8 / len(SHIELDS)
     for ax, scenario in zip(axes[0], scenarios):
-        for j, supervision in enumerate(SUPERVISION):
+        for j, shield in enumerate(SHIELDS):
             xs, values, errors = [], [], [[], []]
             for i, policy in enumerate(policies):
                 match = [
                     r
                     for r in chosen
-                    if (r.cell.scenario, r.cell.policy, r.cell.supervision) == (scenario, policy, supervision)
+                    if (r.cell.scenario, r.cell.policy, r.cell.shield) == (scenario, policy, shield)
                 ]
                 if not match:
                     continue
                 rate = match[0].summary.failure
                 low, high = rate.interval
-                xs.append(i + (j - (len(SUPERVISION) - 1) / 2) * width)
+                xs.append(i + (j - (len(SHIELDS) - 1) / 2) * width)
                 values.append(rate.value)
                 errors[0].append(rate.value - low)
                 errors[1].append(high - rate.value)
@@ -108,14 +110,14 @@ def plot_failure_rates(path: Path, results: Sequence[CellResult], *, disturbance
                 width,
                 yerr=errors,
                 capsize=3,
-                label=supervision,
-                color=SUPERVISION_COLOURS[supervision],
+                label=shield,
+                color=SHIELD_COLOURS[shield],
             )
         ax.set_xticks(range(len(policies)), policies, rotation=15)
         ax.set_ylim(0, 1.05)
         ax.set_ylabel("failure rate (episodes with a violation)")
         ax.set_title(f"{scenario}, D = {disturbance:g}")
-        ax.legend(title="supervisor")
+        ax.legend(title="shield")
         ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     return save(fig, path)
@@ -139,12 +141,12 @@ def plot_trajectories(path: Path, results: Sequence[CellResult], *, disturbance:
     ]
     policies = [p for p in POLICIES if any(r.cell.policy == p for r in chosen)]
     fig, axes = plt.subplots(
-        len(policies), len(SUPERVISION), figsize=(3.2 * len(SUPERVISION), 3.2 * len(policies)), squeeze=False
+        len(policies), len(SHIELDS), figsize=(3.2 * len(SHIELDS), 3.2 * len(policies)), squeeze=False
     )
     scenario = paper_scenario()
     (obstacle,) = scenario.obstacles
     for i, policy in enumerate(policies):
-        for j, supervision in enumerate(SUPERVISION):
+        for j, shield in enumerate(SHIELDS):
             ax = axes[i][j]
             ax.add_patch(
                 mpatches.Circle(
@@ -157,7 +159,7 @@ def plot_trajectories(path: Path, results: Sequence[CellResult], *, disturbance:
                 )
             )
             ax.plot(0.0, 0.0, "*", color="#1e8449", ms=10)
-            match = [r for r in chosen if (r.cell.policy, r.cell.supervision) == (policy, supervision)]
+            match = [r for r in chosen if (r.cell.policy, r.cell.shield) == (policy, shield)]
             for result in match:
                 for xy, modes in zip(result.paths, result.modes):
                     segments = np.stack([xy[:-1], xy[1:]], axis=1)
@@ -169,7 +171,7 @@ def plot_trajectories(path: Path, results: Sequence[CellResult], *, disturbance:
             ax.set_xticks([])
             ax.set_yticks([])
             if i == 0:
-                ax.set_title(f"supervisor: {supervision}")
+                ax.set_title(f"shield: {shield}")
             if j == 0:
                 ax.set_ylabel(policy)
     fig.suptitle("paper scenario: first episodes of each cell (orange: supervisor overriding)")
@@ -194,11 +196,9 @@ def plot_clearance(path: Path, results: Sequence[CellResult], *, disturbance: fl
     fig, axes = plt.subplots(1, len(scenarios), figsize=(6 * len(scenarios), 4), squeeze=False)
     for ax, scenario in zip(axes[0], scenarios):
         lowest = 0.0
-        for supervision in SUPERVISION:
+        for shield in SHIELDS:
             parts = [
-                r.min_clearances
-                for r in chosen
-                if (r.cell.scenario, r.cell.supervision) == (scenario, supervision)
+                r.min_clearances for r in chosen if (r.cell.scenario, r.cell.shield) == (scenario, shield)
             ]
             if not parts:
                 continue
@@ -210,8 +210,8 @@ def plot_clearance(path: Path, results: Sequence[CellResult], *, disturbance: fl
                 share,
                 where="post",
                 lw=1.6,
-                color=SUPERVISION_COLOURS[supervision],
-                label=f"{supervision} ({len(values)} episodes)",
+                color=SHIELD_COLOURS[shield],
+                label=f"{shield} ({len(values)} episodes)",
             )
         ax.axvline(0.0, color="#c0392b", ls=":", label="safety distance ρ")
         ax.set_xlim(lowest - 0.02, 0.6)
@@ -360,3 +360,36 @@ def write_paper_figures(
     axes[0].set_title("start (2 cos 0.8, 2 sin 0.8), facing the goal")
     paths.append(save(fig, out / "time_series.png"))
     return paths
+
+
+def plot_contrast(path: Path, contrast: Contrast) -> Path:
+    """One episode from the same reset under the CBF filter (left) and the supervisor (right).
+
+    :param path: the file to write.
+    :param contrast: the two runs (:func:`benchmarks.cells.contrast_episode`).
+    """
+    from matplotlib.collections import LineCollection
+
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(9.5, 4.8))
+    runs = (("CBF filter", contrast.cbf), ("supervisor", contrast.supervised))
+    for ax, (title, trajectory) in zip(axes, runs):
+        _draw_scenario(ax, contrast.layout)
+        xy = trajectory.states[:, :2]
+        segments = np.stack([xy[:-1], xy[1:]], axis=1)
+        if trajectory is contrast.cbf:
+            colours: Any = SHIELD_COLOURS["cbf"]
+        else:  # blue: the policy acts; orange: the safe controller
+            colours = [MODE_COLOURS[int(m)] for m in trajectory.mode]
+        ax.add_collection(LineCollection(segments, colors=colours, linewidths=1.4))
+        ax.plot(*xy[0], "o", color="black", ms=5)
+        ax.plot(*xy[-1], "x", color="black", ms=7)
+        end = "reached the goal" if trajectory.success else "stuck"
+        ax.set_title(f"{title}: {end} after {trajectory.times[-1]:.1f} s (y1 = {trajectory.y1[-1]:.2f} m)")
+        ax.set_aspect("equal")
+        ax.autoscale_view()
+    fig.suptitle(
+        f"{contrast.policy} on {contrast.scenario}, reset(seed={contrast.seed}): same start, same policy"
+    )
+    fig.tight_layout()
+    return save(fig, path)

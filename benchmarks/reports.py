@@ -26,7 +26,11 @@ COLUMNS = (
     ("mean_cost", "mean cost"),
     ("time_to_goal", "time to goal [s]"),
     ("path_length", "path [m]"),
-    ("overridden_share", "overridden"),
+    ("stuck", "stuck [95% CI]"),
+    ("intervention_share", "intervened"),
+    ("mean_correction", "mean correction"),
+    ("max_correction", "max correction"),
+    ("chattering", "chattering"),
     ("switches_per_episode", "switches/ep"),
 )
 """The table's metric columns: the :class:`agents.metrics.Summary` field and its title."""
@@ -34,12 +38,12 @@ COLUMNS = (
 
 def _cell_text(summary: Summary, name: str) -> str:
     value = getattr(summary, name)
-    if name in ("success", "failure"):
+    if name in ("success", "failure", "stuck"):
         low, high = value.interval
         return f"{value.value:.2f} [{low:.2f}, {high:.2f}]"
     if isinstance(value, float) and math.isnan(value):
         return "–"
-    if name == "overridden_share":
+    if name in ("overridden_share", "intervention_share"):
         return f"{100 * value:.1f}%"
     return f"{value:.3f}" if abs(value) < 10 else f"{value:.1f}"
 
@@ -49,19 +53,17 @@ def _sorted(results: Sequence[CellResult]) -> list[CellResult]:
 
 
 def markdown_table(results: Sequence[CellResult]) -> str:
-    """The results as one markdown table, sorted by scenario, disturbance, policy, supervisor.
+    """The results as one markdown table, sorted by scenario, disturbance, policy, shield.
 
     :param results: the cells' results.
     """
-    header = ["scenario", "D", "policy", "supervisor", *[title for _, title in COLUMNS]]
+    header = ["scenario", "D", "policy", "shield", *[title for _, title in COLUMNS]]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * 4 + "---:|" * len(COLUMNS)]
     for result in _sorted(results):
         c = result.cell
         values = [_cell_text(result.summary, name) for name, _ in COLUMNS]
         lines.append(
-            f"| {c.scenario} | {c.disturbance:g} | {c.policy} | {c.supervision} | "
-            + " | ".join(values)
-            + " |"
+            f"| {c.scenario} | {c.disturbance:g} | {c.policy} | {c.shield} | " + " | ".join(values) + " |"
         )
     return "\n".join(lines)
 

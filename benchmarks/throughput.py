@@ -1,12 +1,13 @@
-"""Steps per second: the single environment, the supervisor, and the native vector environment.
+"""Steps per second: the single environment, the shields, and the native vector environment.
 
 ``python -m benchmarks.throughput [--rounds 5] [--quick] [--out results/throughput.json]``
 
 prints, from one run, the steps per second of Gymnasium's ``Pendulum-v1`` (the reference: a
-classic-control environment), ``MultigoalUnicycle-v0`` alone and under ``SupervisorWrapper``,
-Gymnasium's ``SyncVectorEnv`` of 64 copies, the native vector environment at N = 64, 1024 and
-8192, and the native vector environment under ``VectorSupervisorWrapper``; then the ratios the
-project targets, and the peak memory of the largest batch.
+classic-control environment), ``MultigoalUnicycle-v0`` alone, under ``SupervisorWrapper`` and
+under ``CBFSafetyFilter``, Gymnasium's ``SyncVectorEnv`` of 64 copies, the native vector
+environment at N = 64, 1024 and 8192, and at 8192 under ``VectorCBFSafetyFilter`` and
+``VectorSupervisorWrapper``; then the ratios the project targets, and the peak memory of the
+largest batch.
 """
 
 from __future__ import annotations
@@ -22,9 +23,10 @@ import gymnasium as gym
 import numpy as np
 
 import multigoal_env  # noqa: F401  (registers the ids)
+from benchmarks.cells import CBF_SETTINGS
 from benchmarks.output import write_text_atomically
 from benchmarks.timing import Case, Measurement, measure, peak_memory
-from wrappers import SupervisorWrapper, VectorSupervisorWrapper
+from wrappers import CBFSafetyFilter, SupervisorWrapper, VectorCBFSafetyFilter, VectorSupervisorWrapper
 
 __all__ = ["TARGETS", "cases", "main", "ratios"]
 
@@ -35,6 +37,7 @@ TARGETS = {
     "supervised single env step time / Pendulum-v1's": ("<=", 2.0),
     "native N=8192 steps/s / single env's": (">=", 100.0),
     "native N=8192 supervised steps/s / single env's": (">=", 50.0),
+    "native N=8192 CBF-filtered steps/s / CBF-filtered single env's": (">=", 30.0),
 }
 
 
@@ -54,6 +57,11 @@ def cases(*, scale: float = 1.0, sizes: Sequence[int] = (64, 1024, 8192)) -> lis
         Case(ENV_ID, lambda: gym.make(ENV_ID), steps(20_000)),
         Case(f"{ENV_ID} + SupervisorWrapper", lambda: SupervisorWrapper(gym.make(ENV_ID)), steps(10_000)),
         Case(
+            f"{ENV_ID} + CBFSafetyFilter",
+            lambda: CBFSafetyFilter(gym.make(ENV_ID), **CBF_SETTINGS),
+            steps(10_000),
+        ),
+        Case(
             "SyncVectorEnv, N=64",
             lambda: gym.make_vec(ENV_ID, num_envs=64, vectorization_mode="sync"),
             steps(300),
@@ -63,6 +71,13 @@ def cases(*, scale: float = 1.0, sizes: Sequence[int] = (64, 1024, 8192)) -> lis
         rows.append(
             Case(f"native, N={n}", lambda n=n: gym.make_vec(ENV_ID, num_envs=n), steps(2_000_000 // n))
         )
+    rows.append(
+        Case(
+            f"native + VectorCBFSafetyFilter, N={largest}",
+            lambda: VectorCBFSafetyFilter(gym.make_vec(ENV_ID, num_envs=largest), **CBF_SETTINGS),
+            steps(1_000_000 // largest),
+        )
+    )
     rows.append(
         Case(
             f"native + VectorSupervisorWrapper, N={largest}",
@@ -91,6 +106,10 @@ def ratios(by_name: dict[str, Measurement], largest: int = 8192) -> dict[str, fl
             f"native + VectorSupervisorWrapper, N={largest}"
         ].steps_per_second
         / single.steps_per_second,
+        f"native N={largest} CBF-filtered steps/s / CBF-filtered single env's": by_name[
+            f"native + VectorCBFSafetyFilter, N={largest}"
+        ].steps_per_second
+        / by_name[f"{ENV_ID} + CBFSafetyFilter"].steps_per_second,
     }
 
 

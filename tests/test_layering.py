@@ -22,6 +22,7 @@ HARNESS = ("agents.metrics", "agents.rollout", "agents.recording", "agents.train
 COMMANDS = (
     "agents.train",
     "benchmarks.attack",
+    "benchmarks.cbf_sweep",
     "benchmarks.compare",
     "benchmarks.liveness",
     "benchmarks.models",

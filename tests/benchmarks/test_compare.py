@@ -20,15 +20,15 @@ from benchmarks.reports import markdown_table
             "Unknown policy 'greedy'; known policies: goal, ppo-bare, ppo-supervised, random, adversarial",
         ),
         (
-            {"supervision": "eager"},
-            "Expected `supervision` in ('none', 'reactive', 'predictive', 'robust'), actually: 'eager'",
+            {"shield": "eager"},
+            "Expected `shield` in ('none', 'reactive', 'predictive', 'robust', 'cbf'), actually: 'eager'",
         ),
         ({"scenario": "maze"}, "Unknown scenario 'maze'"),
         ({"disturbance": -0.1}, "Expected `disturbance` to be non-negative and finite, actually: -0.1"),
     ],
 )
 def test_cells_are_validated(kwargs, message):
-    base = {"policy": "goal", "supervision": "none", "scenario": "paper", "disturbance": 0.0}
+    base = {"policy": "goal", "shield": "none", "scenario": "paper", "disturbance": 0.0}
     with pytest.raises(ValueError, match=re.escape(message)):
         Cell(**{**base, **kwargs})
 
@@ -44,6 +44,15 @@ def test_a_cell_of_the_papers_method():
     assert len(result.paths) == 8 and result.min_clearances.shape == (8,)
     table = markdown_table([result])
     assert "| paper | 0 | goal | predictive | 1.00 [" in table
+
+
+def test_every_shield_is_measured_through_the_shared_keys():
+    results = {s: run_cell(Cell("adversarial", s, "paper", 0.0), episodes=6, seed=0) for s in ("none", "cbf")}
+    bare, cbf = results["none"].summary, results["cbf"].summary
+    assert bare.intervention_share == 0.0 and bare.mean_correction == 0.0 and bare.failure.k == 6
+    assert cbf.failure.k == 0 and 0.0 < cbf.intervention_share <= 1.0
+    assert 0.0 < cbf.mean_correction <= cbf.max_correction <= 2 * 2**0.5
+    assert cbf.stuck.k + cbf.success.k <= 6
 
 
 def run_cli(tmp_path, name, *extra):
@@ -66,13 +75,26 @@ def run_cli(tmp_path, name, *extra):
 def test_the_command_end_to_end(tmp_path, capsys):
     out = run_cli(tmp_path, "a", "--workers", "1")
     printed = capsys.readouterr().out
-    assert printed.count("| paper |") == 2 * 2 * 4 and printed.count("| clutter |") == 16
+    assert printed.count("| paper |") == 2 * 2 * 5 and printed.count("| clutter |") == 20
     with open(out / "results.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
-    assert len(rows) == 32
-    assert {"success_rate", "failure_low", "failure_high", "max_violation_depth", "overridden_share"} <= rows[
-        0
-    ].keys()
+    assert len(rows) == 40
+    assert {
+        "shield",
+        "success_rate",
+        "failure_low",
+        "failure_high",
+        "max_violation_depth",
+        "overridden_share",
+        "stuck_rate",
+        "stuck_low",
+        "stuck_high",
+        "intervention_share",
+        "mean_correction",
+        "max_correction",
+        "chattering",
+    } <= rows[0].keys()
+    assert {row["shield"] for row in rows} == {"none", "reactive", "predictive", "robust", "cbf"}
     payload = json.loads((out / "results.json").read_text())
     assert payload["config"]["episodes"] == 4 and payload["episode_seeds"]["first"] == 1_000_000
     assert {"numpy", "gymnasium", "stable-baselines3", "torch"} <= payload["versions"].keys()

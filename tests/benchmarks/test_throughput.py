@@ -23,6 +23,7 @@ def test_measure_interleaves_rounds_and_counts_robots():
         "supervised single env step time / Pendulum-v1's",
         "native N=64 steps/s / single env's",
         "native N=64 supervised steps/s / single env's",
+        "native N=64 CBF-filtered steps/s / CBF-filtered single env's",
     }
     assert all(value > 0 for value in found.values())
 
