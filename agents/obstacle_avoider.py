@@ -12,7 +12,7 @@ from multigoal_env.action import ActionScaling
 from multigoal_env.mathops import ops_for
 from multigoal_env.observation import ObservedState
 from multigoal_env.scenario import LayoutBatch
-from multigoal_env.validation import is_real
+from multigoal_env.validation import is_real, non_negative
 
 __all__ = ["ObstacleAvoider", "obstacle_avoider_law", "outward_target", "target_point"]
 
@@ -104,6 +104,7 @@ def obstacle_avoider_law(
     epsilon: float,
     exit_center: Point | None = None,
     in_release_set: Any = True,
+    speed_margin: float = 0.0,
 ) -> tuple[Any, Any]:
     """The avoidance law towards the latched B, elementwise. See :class:`ObstacleAvoider`.
 
@@ -116,6 +117,7 @@ def obstacle_avoider_law(
     :param exit_center: the centre of the release disk the robot is in (the one of least
         :math:`|p - c_k| - R_k`), for the push-out past B; the latched centre by default.
     :param in_release_set: whether the robot is in X1 (every :math:`|p - c_k| \\ge R_k`).
+    :param speed_margin: added to the speed law while driving [m/s] (see :class:`ObstacleAvoider`).
     """
     (x, y, theta), (c_x, c_y), (a_x, a_y), (b_x, b_y) = pose, center, activation, target
     e_x, e_y = center if exit_center is None else exit_center
@@ -125,12 +127,12 @@ def obstacle_avoider_law(
     alpha = ops.wrap(ops.atan2(to_b_y, to_b_x) - theta)
     # Not yet past the line through B perpendicular to A→B: still on the way to B.
     en_route = to_b_x * (b_x - a_x) + to_b_y * (b_y - a_y) > 0.0
-    v_b = ops.where(abs(alpha) <= tolerance, ops.hypot(x - c_x, y - c_y), 0.0)
+    v_b = ops.where(abs(alpha) <= tolerance, ops.hypot(x - c_x, y - c_y) + speed_margin, 0.0)
     omega_b = k2 * alpha + ops.sin(alpha) * v_b / ops.maximum(ops.hypot(to_b_x, to_b_y), _TINY)
     # Past B: at rest in X1; outside it, straight out of the release disk the robot is in.
     out_x, out_y = x - e_x, y - e_y
     alpha_out = ops.wrap(ops.atan2(out_y, out_x) - theta)
-    v_out = ops.where(abs(alpha_out) <= tolerance, ops.hypot(out_x, out_y), 0.0)
+    v_out = ops.where(abs(alpha_out) <= tolerance, ops.hypot(out_x, out_y) + speed_margin, 0.0)
     push = in_release_set ^ True
     v = ops.where(en_route, v_b, ops.where(push, v_out, 0.0))
     omega = ops.where(en_route, omega_b, ops.where(push, k2 * alpha_out, 0.0))
@@ -190,6 +192,13 @@ class ObstacleAvoider(AnalyticPolicy):
       other side of the line goal–c, and if that is blocked too, straight out from c at
       :math:`R^*` (condition (15) then gives way to safety). The certificate of
       :mod:`wrappers.certificate` checks every step the avoider takes, whatever B is.
+    * **Speed under a declared disturbance.** With ``speed_margin`` :math:`= D_v` (what the
+      supervisor wrappers give their default avoider under a declared bound), the speed law is
+      :math:`v = |p - c| + D_v` while aligned: whatever the speed disturbance, the robot moves at
+      least at the paper's :math:`|p - c|`, so the dwell time and the progress towards B still
+      hold. (With the paper's law, a constant bias of 0.5 m/s left it crawling at 0.1 m/s, and 30
+      of 576 band starts ended 1.4 m from the goal, measured with ``python -m
+      benchmarks.liveness``.) 0 by default: the paper's law.
     * **Singular points.** :math:`|B - p| \to 0` is floored in the feed-forward term; on the line
       goal–c (the paper's footnote 3) B is taken on the left; with no obstacle the law is
       :math:`(0, 0)`. Outputs are finite everywhere.
@@ -200,6 +209,7 @@ class ObstacleAvoider(AnalyticPolicy):
     :param margin: :math:`m / (R - ρ)`, the margin of B beyond the release distance, in
         ``(0, 1]``.
     :param scaling: the environment's action scaling, for :meth:`predict`.
+    :param speed_margin: added to the speed law while driving [m/s], >= 0 (0: the paper's law).
     """
 
     def __init__(
@@ -209,6 +219,7 @@ class ObstacleAvoider(AnalyticPolicy):
         *,
         margin: float = 0.1,
         scaling: ActionScaling | None = None,
+        speed_margin: float = 0.0,
     ) -> None:
         super().__init__(scaling=scaling)
         self.k2 = check_gain("k2", k2)
@@ -216,6 +227,7 @@ class ObstacleAvoider(AnalyticPolicy):
         if not (is_real(margin) and 0.0 < margin <= 1.0):
             raise ValueError(f"Expected `margin` in (0, 1], actually: {margin!r}")
         self.margin = float(margin)
+        self.speed_margin = non_negative("speed_margin", speed_margin)
         self.min_angle = 1.5 * self.epsilon * math.pi
         """β of :func:`outward_target`: 1.5 times the heading tolerance επ."""
         # The latch: obstacle (c_x, c_y), activation point A, target point B; arrays of one
@@ -223,7 +235,10 @@ class ObstacleAvoider(AnalyticPolicy):
         self._latch: np.ndarray | None = None
 
     def __repr__(self) -> str:
-        return f"ObstacleAvoider(k2={self.k2:g}, epsilon={self.epsilon:g}, margin={self.margin:g})"
+        return (
+            f"ObstacleAvoider(k2={self.k2:g}, epsilon={self.epsilon:g}, margin={self.margin:g}, "
+            f"speed_margin={self.speed_margin:g})"
+        )
 
     # ------------------------------------------------------------------------------------------
     # Parameters derived from the gains
@@ -371,6 +386,7 @@ class ObstacleAvoider(AnalyticPolicy):
             epsilon=self.epsilon,
             exit_center=exit_center,
             in_release_set=in_x1,
+            speed_margin=self.speed_margin,
         )
         return np.where(active > 0.0, v, 0.0), np.where(active > 0.0, omega, 0.0)
 
@@ -409,6 +425,7 @@ class ObstacleAvoider(AnalyticPolicy):
             epsilon=self.epsilon,
             exit_center=exit_center,
             in_release_set=margin >= 0.0,
+            speed_margin=self.speed_margin,
         )
 
     def _act_observed(self, observed: ObservedState, episode_start: np.ndarray | None) -> tuple[Any, Any]:

@@ -15,7 +15,9 @@ The decision at time :math:`t_k`, robot by robot:
    space's dtype: the prediction below is made with exactly what the environment receives);
 2. ``leaves`` = the state is outside :math:`X_2`, or (``trigger="predictive"``) the nominal action
    would take it outside :math:`X_2` by :math:`t_{k+1}` (exact zero-order-hold prediction);
-3. the mode for the coming period from eq. (9), with the dwell time :math:`\tau_D`;
+3. the mode for the coming period from eq. (9), with the dwell time :math:`\tau_D`; under a
+   declared disturbance bound the release set is :math:`X_1` of the obstacles grown by the
+   certificate's reach (:func:`_grown`), the set the safe controller is also given;
 4. on (re-)activation, the safe controller latches; its *trigger state* is the state that left
    :math:`X_2`: the current one, or the predicted one if the current state is still inside;
 5. the applied action: nominal in mode 1, the safe controller's in mode 2.
@@ -174,6 +176,12 @@ class ShieldSettings:
     @property
     def predictive(self) -> bool:
         return self.trigger == "predictive"
+
+    def speed_margin(self, certificate: StepCertificate) -> float:
+        """The speed margin of the default avoider [m/s]: the declared :math:`D_v` when the
+        shield certifies (the predictive trigger), so that a speed disturbance within the bound
+        cannot slow it below the paper's law; 0 for the paper's reactive rule."""
+        return certificate.bound.speed if self.predictive else 0.0
 
 
 class Decision:
@@ -458,7 +466,8 @@ class BatchPlant:
         base = self.base
         states = base.states[rows]
         layouts = _subset(base.layouts, rows)
-        v, omega = self.controller.act_batch(states, self.latch_rows[rows], _subset(self.safe_layouts, rows))
+        safe_layouts = layouts if self._growth is None else _subset(self._safe_layouts, rows)
+        v, omega = self.controller.act_batch(states, self.latch_rows[rows], safe_layouts)
         applied = nominal.copy()
         candidate = self.scaling.to_action(v, omega)
         if self.certify:

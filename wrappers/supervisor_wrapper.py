@@ -47,7 +47,8 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
     :param safe_controller: the mode-2 controller, a :class:`wrappers.shield.SafeController`
         (``reset(state, scenario, trigger_state=...)``, ``act(state, scenario) -> (v, ω)``,
         ``dwell_time(scenario)``), checked at construction (``TypeError`` naming what is missing);
-        an :class:`agents.ObstacleAvoider` by default.
+        an :class:`agents.ObstacleAvoider` by default (with ``speed_margin`` the declared
+        speed bound under the predictive trigger).
     :param dwell_time: ``τ_D`` [s]; ``None`` derives it from the safe controller's gains and the
         scenario at every reset (:meth:`agents.ObstacleAvoider.dwell_time`, 0.741 s on the paper
         scenario).
@@ -81,15 +82,14 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
             override_penalty=override_penalty,
             disturbance_bound=disturbance_bound,
         )
+        certificate = settings.certificate(base)
         if safe_controller is None:
-            safe_controller = ObstacleAvoider()
+            safe_controller = ObstacleAvoider(speed_margin=settings.speed_margin(certificate))
         self.safe_controller = check_safe_controller(safe_controller, batched=False)
         self.trigger = settings.trigger
         self.override_penalty = settings.override_penalty
         self._base: MultigoalUnicycleEnv = base
-        self.core = ShieldCore(
-            SinglePlant(self._base, self.safe_controller, settings.certificate(self._base)), settings
-        )
+        self.core = ShieldCore(SinglePlant(self._base, self.safe_controller, certificate), settings)
         """The shield core: the mode, the clock and the decision (:mod:`wrappers.shield`)."""
 
     @property

@@ -34,7 +34,8 @@ class VectorSupervisorWrapper(VectorWrapper):
     :param env: the native vector environment.
     :param safe_controller: the mode-2 controller, a :class:`wrappers.shield.BatchSafeController`
         (checked at construction, ``TypeError`` naming what is missing); an
-        :class:`agents.ObstacleAvoider` with default gains by default.
+        :class:`agents.ObstacleAvoider` with default gains by default (``speed_margin``: the
+        declared speed bound under the predictive trigger).
     :param dwell_time: ``τ_D`` [s], or ``None`` for the avoider's, per robot and layout.
     :param trigger: ``"predictive"`` or ``"reactive"``.
     :param override_penalty: subtracted from the reward of overridden steps.
@@ -57,15 +58,14 @@ class VectorSupervisorWrapper(VectorWrapper):
             override_penalty=override_penalty,
             disturbance_bound=disturbance_bound,
         )
+        certificate = settings.certificate(base)
         if safe_controller is None:
-            safe_controller = ObstacleAvoider()
+            safe_controller = ObstacleAvoider(speed_margin=settings.speed_margin(certificate))
         self.safe_controller = check_safe_controller(safe_controller, batched=True)
         self.trigger = settings.trigger
         self.override_penalty = settings.override_penalty
         self._base: MultigoalUnicycleVectorEnv = base
-        self.core = ShieldCore(
-            BatchPlant(self._base, self.safe_controller, settings.certificate(self._base)), settings
-        )
+        self.core = ShieldCore(BatchPlant(self._base, self.safe_controller, certificate), settings)
         """The shield core, on arrays of one entry per robot (:mod:`wrappers.shield`)."""
         self._all = np.ones(self.num_envs, dtype=bool)
         self._all.flags.writeable = False

@@ -221,3 +221,36 @@ def test_predict_batch_latches_per_row_and_relatches_on_episode_start():
 def test_parameters_are_validated(kwargs, message):
     with pytest.raises(ValueError, match=re.escape(message)):
         ObstacleAvoider(**kwargs)
+
+
+def test_the_speed_margin_adds_to_the_speed_law_only_while_driving():
+    center, a, b = (0.0, 0.0), (0.6, 0.0), (0.6, 5.0)
+    aligned = (0.6, 0.0, math.pi / 2)  # heading straight at B
+    turning = (0.6, 0.0, -math.pi / 2)  # facing away from B: turns on the spot
+    for margin in (0.0, 0.5):
+        v, _ = obstacle_avoider_law(aligned, center, a, b, k2=5.0, epsilon=1 / 24, speed_margin=margin)
+        assert v == pytest.approx(0.6 + margin)
+        v, _ = obstacle_avoider_law(turning, center, a, b, k2=5.0, epsilon=1 / 24, speed_margin=margin)
+        assert v == 0.0
+    with pytest.raises(ValueError, match=re.escape("`speed_margin`")):
+        ObstacleAvoider(speed_margin=-0.1)
+
+
+def test_the_supervisors_default_avoider_gets_the_declared_speed_bound_when_it_certifies():
+    from multigoal_env import MultigoalUnicycleVectorEnv, UniformDisturbance
+    from wrappers import SupervisorWrapper, VectorSupervisorWrapper
+
+    disturbed = {"disturbance": UniformDisturbance(speed=0.3, turn_rate=0.1)}
+    assert SupervisorWrapper(MultigoalUnicycleEnv(**disturbed)).safe_controller.speed_margin == 0.3
+    assert (
+        VectorSupervisorWrapper(MultigoalUnicycleVectorEnv(2, **disturbed)).safe_controller.speed_margin
+        == 0.3
+    )
+    reactive = SupervisorWrapper(MultigoalUnicycleEnv(**disturbed), trigger="reactive")
+    assert reactive.safe_controller.speed_margin == 0.0  # the paper's rule, the paper's law
+    nominal = SupervisorWrapper(MultigoalUnicycleEnv(**disturbed), disturbance_bound=0)
+    assert nominal.safe_controller.speed_margin == 0.0
+    given = ObstacleAvoider()
+    assert (
+        SupervisorWrapper(MultigoalUnicycleEnv(**disturbed), safe_controller=given).safe_controller is given
+    )

@@ -43,3 +43,14 @@ def test_under_a_constant_bias_every_run_ends_where_the_controller_alone_ends():
     supervised = measure(0.05, "bias", 0.25, supervised=True, seconds=30.0)
     assert alone.violating > 0 and supervised.violating == 0
     assert supervised.final_max <= alone.final_max + 0.01
+
+
+@pytest.mark.slow
+def test_under_a_full_bias_the_speed_margin_keeps_runs_where_the_controller_alone_ends():
+    # A bias of 0.5 m/s against the avoider's |p - c| ~ 0.6 m/s: with the paper's speed law 30 of
+    # the 576 runs ended up to 1.4 m from the goal; with the declared bound added to it, every run
+    # ends within the farthest final distance of the controller alone, within a minute.
+    alone = measure(0.05, "bias", 0.5, supervised=False, seconds=60.0)
+    supervised = measure(0.05, "bias", 0.5, supervised=True, seconds=60.0)
+    assert alone.violating > 0 and supervised.violating == 0
+    assert supervised.final_max <= alone.final_max + 0.01
