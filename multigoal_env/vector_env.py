@@ -352,7 +352,16 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
     # Helpers
 
     def read_actions(self, actions: Any) -> np.ndarray:
-        """``actions`` as a finite ``(n, 2)`` float array clipped to ``[-1, 1]``, or ``ValueError``."""
+        """``actions`` as a finite ``(n, 2)`` float array clipped to ``[-1, 1]``, or ``ValueError``.
+
+        The single environment's rule (:func:`~multigoal_env.action.read_action`), row by row: an
+        array of another kind than real numbers (bool, complex, object) is refused, not cast.
+        """
+        if isinstance(actions, np.ndarray) and actions.dtype.kind not in "fiu":
+            raise ValueError(
+                f"Expected `actions` of a numeric dtype, shape ({self.num_envs}, 2), actually: shape "
+                f"{actions.shape}, dtype {actions.dtype}"
+            )
         try:
             array = np.asarray(actions, dtype=np.float64)
         except (TypeError, ValueError):

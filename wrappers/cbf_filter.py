@@ -48,6 +48,9 @@ class CBFSafetyFilter(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray
     :param margin: :math:`μ`, kept beyond every safety distance [m], >= 0.
     """
 
+    is_shield = True
+    """A shield: another shield refuses to wrap it (:mod:`wrappers.shielding`)."""
+
     def __init__(self, env: gym.Env, lookahead: float = 0.1, gamma: float = 5.0, margin: float = 0.0) -> None:
         RecordConstructorArgs.__init__(self, lookahead=lookahead, gamma=gamma, margin=margin)
         gym.Wrapper.__init__(self, env)
@@ -117,6 +120,9 @@ class VectorCBFSafetyFilter(VectorWrapper):
     :param gamma: :math:`γ` [1/s], > 0.
     :param margin: :math:`μ` [m], >= 0.
     """
+
+    is_shield = True
+    """A shield: another shield refuses to wrap it (:mod:`wrappers.shielding`)."""
 
     def __init__(
         self, env: MultigoalUnicycleVectorEnv, lookahead: float = 0.1, gamma: float = 5.0, margin: float = 0.0

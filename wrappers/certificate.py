@@ -71,6 +71,11 @@ At :math:`D_v = 0`, :math:`M \equiv 0`, and standing still is certified in every
 stopped unicycle stays put): the shield then always has a certified action, and every applied step
 is certified, for any layout and any ``dt``.
 
+The argument needs :math:`Ω_k > 0` for every obstacle: a safety distance above
+:meth:`StepCertificate.smallest_safety_distance`. The shields refuse, at construction (and at a
+reset that draws a new layout), a layout or a scenario source below it, with a ``ValueError`` that
+names the bound and the limit.
+
 Several obstacles: (C1) and (C2) are checked against every obstacle; the fallback retreats from
 the binding one. With the release disks disjoint, a robot inside one release disk is outside all
 the others, so at small :math:`D` the retreat only meets the binding obstacle's margin; a layout
@@ -224,6 +229,46 @@ class StepCertificate:
             - self.bound.turn_rate
             - _asin_clipped(ops, d_v * dt / ops.maximum(rho, _TINY)) / dt
         )
+
+    def smallest_safety_distance(self) -> float:
+        r"""The least safety distance the certificate covers [m]: :math:`Ω(ρ) > 0` exactly for
+        :math:`ρ` above it.
+
+        :math:`Ω = ω_{\max} - D_ω - \arcsin(\min(1, D_v dt/ρ))/dt` is the turn towards the
+        normal that the fallback is sure of; with :math:`A = ω_{\max} - D_ω` it is positive for
+        every :math:`ρ` when :math:`A\,dt > π/2`, and otherwise exactly when
+        :math:`ρ > D_v\,dt / \sin(A\,dt)`. Below it the speed disturbance turns the normal as
+        fast as the robot can turn, the recovery margin has no finite value, and no action can be
+        certified anywhere near the obstacle: :meth:`check_safety_distances` refuses such a layout.
+        0 without speed disturbance.
+        """
+        if not self.robust:
+            return 0.0
+        turn = (self.max_turn_rate - self.bound.turn_rate) * self.dt
+        if turn > _HALF_PI:
+            return 0.0
+        return self.bound.speed * self.dt / math.sin(turn)
+
+    def check_safety_distances(self, rho: Any, *, where: str) -> None:
+        """``ValueError`` if a safety distance ``rho`` (0: a padding slot) is not above
+        :meth:`smallest_safety_distance`.
+
+        :param rho: safety distances, any shape [m].
+        :param where: what holds them, for the message.
+        """
+        limit = self.smallest_safety_distance()
+        rho = np.asarray(rho, dtype=np.float64)
+        real = rho[rho > 0.0]
+        if limit > 0.0 and real.size and real.min() <= limit:
+            b = self.bound
+            raise ValueError(
+                f"Expected every safety distance of {where} above {limit:.4g} m, the least that "
+                f"`disturbance_bound` (D_v = {b.speed:g} m/s, D_ω = {b.turn_rate:g} rad/s) leaves "
+                f"certifiable at dt = {self.dt:g} s with max_turn_rate = {self.max_turn_rate:g} "
+                f"rad/s, actually: rho = {real.min():g} m (below it the speed disturbance turns the "
+                "obstacle's normal faster than the robot can turn away, and no action can be "
+                "certified near it)"
+            )
 
     def margin(self, phi: Any, rho: Any) -> Any:
         """:math:`M_k(φ)` [m]."""

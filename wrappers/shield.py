@@ -239,6 +239,8 @@ class SinglePlant:
         scenario = self.base.scenario
         view = self._view
         if view[0] is not scenario:
+            if self.certify:
+                self.certificate.check_safety_distances(scenario.safety_distances, where="the scenario")
             layouts, growth = _grown(LayoutBatch.from_scenarios([scenario]), self.certificate, self.certify)
             if growth[0] > 0.0:
                 safe = layouts.scenario(0, start=scenario.start, name=scenario.name)
@@ -253,6 +255,12 @@ class SinglePlant:
         """The scenario the safe controller sees: the one in force, its obstacles grown by
         :meth:`~wrappers.certificate.StepCertificate.release_allowance` (:func:`_grown`)."""
         return self._safe_view()[1]
+
+    def check(self) -> None:
+        """At construction: the scenario in force, and a clutter source's least ``ρ``, are
+        certifiable under the declared bound (``ValueError`` otherwise)."""
+        _check_source(self.base, self.certificate)
+        self._safe_view()
 
     def refresh(self, starting: Any) -> None:
         """Nothing to do: the safe view follows the scenario in force by itself."""
@@ -364,10 +372,17 @@ class BatchPlant:
         """The layouts the safe controller sees (:func:`_grown`; the env's own without growth)."""
         return self.base.layouts if self._growth is None else self._safe_layouts
 
+    def check(self) -> None:
+        """At construction: the layouts in force, and a clutter source's least ``ρ``, are
+        certifiable under the declared bound (``ValueError`` otherwise)."""
+        _check_source(self.base, self.certificate)
+        self.certificate.check_safety_distances(self.base.layouts.safety_distances, where="the layouts")
+
     def refresh(self, starting: np.ndarray) -> None:
         """Grow the layouts again, for robots that start an episode (and may have new ones)."""
         if not self.certify or self.certificate.bound.zero or not np.any(starting):
             return
+        self.certificate.check_safety_distances(self.base.layouts.safety_distances, where="the layouts")
         layouts, growth = _grown(self.base.layouts, self.certificate, self.certify)
         if growth.any():
             self._safe_layouts, self._growth = layouts, growth
@@ -505,6 +520,14 @@ class BatchPlant:
         return applied, certified, fallback
 
 
+def _check_source(base: Any, certificate: StepCertificate) -> None:
+    """A scenario source that declares its least safety distance (a clutter generator's
+    ``safety_distance = (ρ_min, ρ_max)``) is checked once, before any layout is drawn."""
+    declared = getattr(base.scenario_source, "safety_distance", None)
+    if isinstance(declared, tuple) and len(declared) == 2:
+        certificate.check_safety_distances(declared[0], where="the scenario source")
+
+
 def _grown(
     layouts: LayoutBatch, certificate: StepCertificate, certify: bool
 ) -> tuple[LayoutBatch, np.ndarray]:
@@ -553,6 +576,8 @@ class ShieldCore:
         self.plant = plant
         self.settings = settings
         plant.certify = settings.predictive
+        if settings.predictive:
+            plant.check()
         self.mode: Any = plant.zeros(int) + NOMINAL
         """The mode for the coming step: 1 nominal, 2 safe (per robot for a batch)."""
         self.switch_time: Any = plant.zeros()

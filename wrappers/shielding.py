@@ -10,7 +10,8 @@ project ships two kinds: the paper's switching supervisor (:class:`wrappers.Supe
   action box, cast to the action space's dtype: :func:`read_nominal`), so that what the shield
   checks is what would happen;
 * refuse, at construction, an environment whose actions pass through a wrapper the shield cannot
-  see (:func:`check_shielded_env`);
+  see, another shield included (:func:`check_shielded_env`): the outer shield would certify an
+  action that the inner one changes;
 * report :data:`SHIELD_STEP_KEYS` in ``info`` on every step (arrays of one row per robot for the
   vector shields, with Gymnasium's ``_key`` masks: :func:`add_vector_info`), beside their own keys.
 
@@ -28,6 +29,7 @@ import numpy as np
 from multigoal_env.action import read_action
 
 __all__ = [
+    "IS_SHIELD",
     "SHIELD_STEP_KEYS",
     "add_vector_info",
     "check_no_action_transform",
@@ -35,6 +37,9 @@ __all__ = [
     "read_nominal",
     "read_nominal_batch",
 ]
+
+IS_SHIELD = "is_shield"
+"""The class attribute (``True``) that marks a wrapper as a shield, for :func:`check_no_action_transform`."""
 
 SHIELD_STEP_KEYS = ("nominal_action", "applied_action")
 """What every shield adds to ``info`` on every step: the nominal action as the environment would
@@ -46,12 +51,18 @@ def check_no_action_transform(env: Any, *, wrapper: str) -> None:
 
     The shield predicts the step that the base environment takes under the action it hands
     down; a wrapper in between that changes the action (``RescaleAction``, ``ClipAction``, any
-    ``gymnasium.ActionWrapper``) would make it certify one action while another is applied.
+    ``gymnasium.ActionWrapper``, or another shield: :data:`IS_SHIELD`) would make it certify one
+    action while another is applied.
     """
     import gymnasium as gym
 
     layer = env
     while layer is not layer.unwrapped:
+        if getattr(type(layer), IS_SHIELD, False):
+            raise TypeError(
+                f"{wrapper} must see the actions its environment applies, but {type(layer).__name__} "
+                "is a shield that changes them on the way down; use one shield per environment"
+            )
         if isinstance(layer, (gym.ActionWrapper, gym.vector.VectorActionWrapper)):
             raise TypeError(
                 f"{wrapper} must see the actions its environment applies, but {type(layer).__name__} "

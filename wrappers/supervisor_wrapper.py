@@ -57,6 +57,9 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
         nominal policy that needs the shield less).
     """
 
+    is_shield = True
+    """A shield: another shield refuses to wrap it (:mod:`wrappers.shielding`)."""
+
     def __init__(
         self,
         env: gym.Env,

@@ -41,6 +41,9 @@ class VectorSupervisorWrapper(VectorWrapper):
     :param override_penalty: subtracted from the reward of overridden steps.
     """
 
+    is_shield = True
+    """A shield: another shield refuses to wrap it (:mod:`wrappers.shielding`)."""
+
     def __init__(
         self,
         env: MultigoalUnicycleVectorEnv,

@@ -157,6 +157,10 @@ def test_clutter_layouts_are_valid_and_redrawn_on_autoreset():
             "Expected `actions` to be finite, actually: row 1 is [nan, 0.0]",
         ),
         ("go", "Expected `actions` to be finite numbers of shape (2, 2)"),
+        # What the single env refuses, the vector env refuses: no cast of bools, no dropped
+        # imaginary parts.
+        (np.ones((2, 2), dtype=bool), "Expected `actions` of a numeric dtype, shape (2, 2), actually"),
+        (np.ones((2, 2), dtype=complex), "dtype complex128"),
     ],
 )
 def test_bad_actions_raise_and_change_nothing(actions, message):

@@ -128,3 +128,18 @@ def test_a_bad_action_is_refused_before_anything_moves():
     with pytest.raises(ValueError, match="Expected `action`"):
         env.step(np.array([math.nan, 0.0]))
     np.testing.assert_array_equal(env.unwrapped.state, before)
+
+
+@pytest.mark.parametrize("outer", [CBFSafetyFilter, "SupervisorWrapper"])
+@pytest.mark.parametrize("inner", [CBFSafetyFilter, "SupervisorWrapper"])
+def test_a_shield_refuses_to_wrap_another_shield(outer, inner):
+    # The outer one would certify an action that the inner one changes (measured: 29 violating
+    # steps in 20 episodes for SupervisorWrapper(CBFSafetyFilter(env)), every one "certified").
+    from wrappers import SupervisorWrapper
+
+    outer = SupervisorWrapper if outer == "SupervisorWrapper" else outer
+    inner = SupervisorWrapper if inner == "SupervisorWrapper" else inner
+    with pytest.raises(TypeError, match=f"but {inner.__name__} is a shield"):
+        outer(inner(gym.make("MultigoalUnicycle-v0")))
+    with pytest.raises(TypeError, match="is a shield"):
+        VectorCBFSafetyFilter(VectorCBFSafetyFilter(MultigoalUnicycleVectorEnv(2)))

@@ -184,3 +184,31 @@ def test_under_a_declared_bound_control_goes_back_only_beyond_the_grown_release_
 
 def c_allowance(env):
     return env.core.plant.certificate.release_allowance(0.5)
+
+
+def test_the_smallest_certifiable_safety_distance_is_where_the_turn_authority_vanishes():
+    c = certificate(dt=0.05, speed=0.5, turn_rate=0.5)
+    limit = c.smallest_safety_distance()
+    assert limit == pytest.approx(0.5 * 0.05 / math.sin((6 * math.pi - 0.5) * 0.05))
+    assert c.turn_authority(limit * 1.001) > 0.0 >= c.turn_authority(limit * 0.999)
+    assert certificate(dt=0.05).smallest_safety_distance() == 0.0  # no speed disturbance
+    assert certificate(dt=0.2, speed=1.0, turn_rate=1.0).smallest_safety_distance() == 0.0  # A dt > π/2
+
+
+def test_a_layout_below_the_certifiable_safety_distance_is_refused_at_construction():
+    from multigoal_env import ClutterGenerator, MultigoalUnicycleVectorEnv
+
+    # One thin obstacle under D = 0.5: the shield used to take over every step, uncertified.
+    thin = Scenario(obstacles=(Obstacle((1.0, 1.0), 0.02, 0.022),))
+    disturbance = UniformDisturbance(speed=0.5, turn_rate=0.5)
+    message = "Expected every safety distance of the scenario above 0.03148 m"
+    with pytest.raises(ValueError, match=re.escape(message)):
+        SupervisorWrapper(MultigoalUnicycleEnv(scenario=thin, disturbance=disturbance))
+    with pytest.raises(ValueError, match=re.escape("of the layouts above 0.03148 m")):
+        VectorSupervisorWrapper(MultigoalUnicycleVectorEnv(2, scenario=thin, disturbance=disturbance))
+    source = ClutterGenerator(safety_distance=(0.02, 0.3))
+    with pytest.raises(ValueError, match=re.escape("of the scenario source above")):
+        SupervisorWrapper(MultigoalUnicycleEnv(scenario=source, disturbance=disturbance))
+    # The paper's reactive rule certifies nothing; the nominal model needs no turn authority.
+    SupervisorWrapper(MultigoalUnicycleEnv(scenario=thin, disturbance=disturbance), trigger="reactive")
+    SupervisorWrapper(MultigoalUnicycleEnv(scenario=thin, disturbance=disturbance), disturbance_bound=0)
