@@ -37,20 +37,25 @@ class SB3VecEnv(VecEnv):
     trains on the native batch.
 
     SB3 resets an environment within the step that ends it and hands the last observation over
-    as ``info["terminal_observation"]``, with ``info["TimeLimit.truncated"]`` on truncation: the
-    vector environment must therefore use ``AutoresetMode.SAME_STEP``. Infos become one dict per
-    robot, the ending step's own info for robots that ended. Wrap in SB3's ``VecMonitor`` for
+    as ``info["terminal_observation"]``, with ``info["TimeLimit.truncated"]`` on truncation. With
+    ``AutoresetMode.SAME_STEP`` the vector environment does exactly that; with
+    ``AutoresetMode.NEXT_STEP`` (``gymnasium.make_vec``'s default) the adapter resets the robots
+    that ended itself, at once (``reset(options={"reset_mask": ...})``, which the native vector
+    environment and the shields take), so that ``SB3VecEnv(gym.make_vec("MultigoalUnicycle-v0",
+    num_envs=8))`` trains as it is. Other modes are refused. Infos become one dict per robot, the
+    ending step's own info for robots that ended. Wrap in SB3's ``VecMonitor`` for
     episode statistics. ``env.seed(s)`` then ``reset()`` seeds robot ``i`` with ``s + i``, as SB3's
     own vector environments do.
     """
 
     def __init__(self, env: gym.vector.VectorEnv) -> None:
         mode = env.metadata.get("autoreset_mode")
-        if mode != AutoresetMode.SAME_STEP:
+        if mode not in (AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP):
             raise ValueError(
-                "Expected a vector environment with autoreset_mode=AutoresetMode.SAME_STEP, "
-                f"actually: {mode!r}"
+                "Expected a vector environment with autoreset_mode=AutoresetMode.SAME_STEP or "
+                f"NEXT_STEP, actually: {mode!r}"
             )
+        self._same_step = mode == AutoresetMode.SAME_STEP
         self.env = env
         self.render_mode = None
         super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
@@ -72,13 +77,19 @@ class SB3VecEnv(VecEnv):
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, terminated, truncated, info = self.env.step(self._actions)
-        dones = terminated | truncated
-        final = info.get("final_info")
+        dones = np.asarray(terminated | truncated)
+        if self._same_step:
+            final, final_obs = info.get("final_info"), info.get("final_obs")
+        else:  # NEXT_STEP: this step's info is the ending one; reset the robots that ended now
+            final, final_obs = info, obs
+            if dones.any():
+                final_obs = obs.copy()
+                obs, _ = self.env.reset(options={"reset_mask": dones})
         infos = []
         for i in range(self.num_envs):
             if dones[i] and final is not None:
                 row = _row(final, i)
-                row["terminal_observation"] = info["final_obs"][i]
+                row["terminal_observation"] = final_obs[i]
                 row["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
             else:
                 row = _row(info, i)

@@ -17,12 +17,36 @@ def make(n=4, **kwargs):
     return MultigoalUnicycleVectorEnv(n, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)
 
 
-def test_requires_same_step_autoreset():
+def test_refuses_the_disabled_autoreset():
     with pytest.raises(
         ValueError,
-        match=re.escape("Expected a vector environment with autoreset_mode=AutoresetMode.SAME_STEP"),
+        match=re.escape(
+            "Expected a vector environment with autoreset_mode=AutoresetMode.SAME_STEP or NEXT_STEP"
+        ),
     ):
-        SB3VecEnv(MultigoalUnicycleVectorEnv(2))
+        SB3VecEnv(MultigoalUnicycleVectorEnv(2, autoreset_mode=AutoresetMode.DISABLED))
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP])
+def test_both_autoreset_modes_give_sb3_its_same_step_semantics(mode):
+    adapter = SB3VecEnv(MultigoalUnicycleVectorEnv(2, autoreset_mode=mode, max_episode_steps=3))
+    adapter.reset()
+    for _ in range(2):
+        adapter.step(np.zeros((2, 2)))
+    obs, _, dones, infos = adapter.step(np.zeros((2, 2)))
+    assert dones.all()
+    for i, info in enumerate(infos):
+        assert info["TimeLimit.truncated"] is True and info["time"] == pytest.approx(0.15)
+        assert not np.allclose(info["terminal_observation"], obs[i])  # obs is the next episode's
+    obs2, _, dones, _ = adapter.step(np.zeros((2, 2)))
+    assert not dones.any() and adapter.env.steps.tolist() == [1, 1]  # the new episodes moved
+
+
+def test_ppo_trains_on_gymnasiums_default_vector_env():
+    env = VecMonitor(SB3VecEnv(gym.make_vec("MultigoalUnicycle-v0", num_envs=8, max_episode_steps=40)))
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=128, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=1024)
+    assert model.num_timesteps >= 1024 and len(model.ep_info_buffer) > 0
 
 
 def test_seed_then_reset_matches_single_envs():
