@@ -29,28 +29,20 @@ def test_from_the_whole_band_every_run_reaches_the_goal(dt):
 def test_from_the_band_under_a_bounded_uniform_disturbance_every_run_reaches_the_goal(dt, bound):
     # Within a minute: at dt = 0.2 the certificate's tube and margin (0.1 m and 0.135 m at
     # D = 0.5) exceed the goal's room for the grown release set, and hand-backs are taken over
-    # again within a step or two; runs get there, slowly (the last after 47.8 s at D = 0.5).
+    # again within a step or two; runs get there, slowly (the last after 35.8 s at D = 0.5).
     check_live(run(band_starts(), dt, UniformDisturbance(speed=bound, turn_rate=bound), seconds=60.0))
 
 
 @pytest.mark.slow
-def test_under_a_constant_bias_every_run_ends_where_the_controller_alone_ends():
+@pytest.mark.parametrize(("bias", "seconds"), [(0.25, 30.0), (0.5, 60.0)])
+def test_under_a_constant_bias_every_run_ends_where_the_controller_alone_ends(bias, seconds):
     # Theorem 1's neighbourhood: a constant bias keeps the go-to-goal controller off the goal.
     # Supervised, every run ends within the farthest final distance of the unsupervised runs
-    # (which cross the obstacle); without the shield's grown release set (a hand-back where the
-    # robust certificate takes over again at once) runs ended 1.35 m away.
-    alone = measure(0.05, "bias", 0.25, supervised=False, seconds=30.0)
-    supervised = measure(0.05, "bias", 0.25, supervised=True, seconds=30.0)
-    assert alone.violating > 0 and supervised.violating == 0
-    assert supervised.final_max <= alone.final_max + 0.01
-
-
-@pytest.mark.slow
-def test_under_a_full_bias_the_speed_margin_keeps_runs_where_the_controller_alone_ends():
-    # A bias of 0.5 m/s against the avoider's |p - c| ~ 0.6 m/s: with the paper's speed law 30 of
-    # the 576 runs ended up to 1.4 m from the goal; with the declared bound added to it, every run
-    # ends within the farthest final distance of the controller alone, within a minute.
-    alone = measure(0.05, "bias", 0.5, supervised=False, seconds=60.0)
-    supervised = measure(0.05, "bias", 0.5, supervised=True, seconds=60.0)
+    # (which cross the obstacle). Without the shield's grown release set (a hand-back where the
+    # robust certificate takes over again at once) runs ended 1.35 m away at a bias of 0.25;
+    # without the avoider's speed margin (its |p - c| ~ 0.6 m/s against 0.5 m/s), 30 of the 576
+    # ended up to 1.4 m away at 0.5.
+    alone = measure(0.05, "bias", bias, supervised=False, seconds=seconds)
+    supervised = measure(0.05, "bias", bias, supervised=True, seconds=seconds)
     assert alone.violating > 0 and supervised.violating == 0
     assert supervised.final_max <= alone.final_max + 0.01
