@@ -11,13 +11,12 @@ episode or an uncertified step, then the totals, and writes ``attack.json``.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
 from benchmarks.attacks import AttackResult, run_attacks
-from benchmarks.output import write_text_atomically
+from benchmarks.output import strict_json, write_text_atomically
 
 __all__ = ["main"]
 
@@ -64,7 +63,7 @@ def main(argv: Sequence[str] | None = None) -> list[AttackResult]:
         f"in {time.perf_counter() - started:.0f} s"
     )
     payload = {"config": vars(args) | {"out": str(args.out)}, "results": [r.row() for r in results]}
-    path = write_text_atomically(args.out / "attack.json", json.dumps(payload, indent=1) + "\n")
+    path = write_text_atomically(args.out / "attack.json", strict_json(payload, indent=1))
     print(f"wrote {path}")
     return results
 

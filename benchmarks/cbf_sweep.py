@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -171,7 +170,7 @@ def plot(path: Path, points: Sequence[SweepPoint]) -> Path:
 
 def main(argv: Sequence[str] | None = None) -> list[SweepPoint]:
     from benchmarks.cells import POLICIES
-    from benchmarks.output import write_text_atomically
+    from benchmarks.output import strict_json, write_text_atomically
     from multigoal_env import SCENARIO_NAMES
 
     parser = argparse.ArgumentParser(
@@ -215,7 +214,7 @@ def main(argv: Sequence[str] | None = None) -> list[SweepPoint]:
         "points": [p.row() for p in points],
     }
     written = [
-        write_text_atomically(args.out / "cbf_sweep.json", json.dumps(payload, indent=2) + "\n"),
+        write_text_atomically(args.out / "cbf_sweep.json", strict_json(payload)),
         plot(args.out / "cbf_sweep.png", points),
     ]
     print("wrote " + ", ".join(str(p) for p in written))

@@ -15,7 +15,6 @@ runs too.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -181,9 +180,9 @@ def main(argv: Sequence[str] | None = None) -> list[LivenessRow]:
                     rows.append(measure(dt, model, bound, supervised=supervised, seconds=args.seconds))
     print(markdown(rows))
     if args.out is not None:
-        from benchmarks.output import write_text_atomically
+        from benchmarks.output import strict_json, write_text_atomically
 
-        write_text_atomically(args.out, json.dumps([asdict(r) for r in rows], indent=2) + "\n")
+        write_text_atomically(args.out, strict_json([asdict(r) for r in rows]))
         print(f"wrote {args.out}")
     return rows
 

@@ -1,13 +1,18 @@
-"""Writing result files whole: a file appears complete or not at all (never half-written)."""
+"""Writing result files whole: a file appears complete or not at all (never half-written); JSON
+strictly (no bare ``NaN``: an undefined value, such as the time to goal of a cell where no episode
+reached it, is written as ``null``)."""
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-__all__ = ["write_atomically", "write_text_atomically"]
+__all__ = ["strict_json", "write_atomically", "write_text_atomically"]
 
 
 def write_atomically(path: Path, writer: Callable[[Path], None]) -> Path:
@@ -36,3 +41,19 @@ def write_atomically(path: Path, writer: Callable[[Path], None]) -> Path:
 def write_text_atomically(path: Path, text: str) -> Path:
     """``path.write_text(text)``, whole or not at all."""
     return write_atomically(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+
+
+def _defined(value: Any) -> Any:
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {key: _defined(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_defined(item) for item in value]
+    return value
+
+
+def strict_json(payload: Any, *, indent: int = 2) -> str:
+    """``payload`` as strict JSON text (RFC 8259: no ``NaN`` or ``Infinity``), with a final
+    newline; non-finite floats become ``null``."""
+    return json.dumps(_defined(payload), indent=indent, allow_nan=False) + "\n"

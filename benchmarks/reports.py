@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 import platform
 from collections.abc import Sequence
@@ -13,7 +12,7 @@ from typing import Any
 
 from agents.metrics import Summary
 from benchmarks.cells import CellResult, episode_seed
-from benchmarks.output import write_text_atomically
+from benchmarks.output import strict_json, write_text_atomically
 
 __all__ = ["COLUMNS", "markdown_table", "versions", "write_csv", "write_json"]
 
@@ -108,4 +107,4 @@ def write_json(path: Path, results: Sequence[CellResult], config: dict[str, Any]
         "versions": versions(),
         "cells": [r.row() for r in _sorted(results)],
     }
-    return write_text_atomically(path, json.dumps(payload, indent=2, allow_nan=True) + "\n")
+    return write_text_atomically(path, strict_json(payload))

@@ -15,12 +15,11 @@ sweep is :func:`benchmarks.disturbance_sweep.sweep`; the plot, :func:`benchmarks
 from __future__ import annotations
 
 import argparse
-import json
 from collections.abc import Sequence
 from pathlib import Path
 
 from benchmarks.disturbance_sweep import DEFAULT_LEVELS, SweepPoint, sweep, where_the_shield_breaks
-from benchmarks.output import write_text_atomically
+from benchmarks.output import strict_json, write_text_atomically
 from benchmarks.plots import plot_sweep
 
 __all__ = ["main"]
@@ -77,7 +76,7 @@ def main(argv: Sequence[str] | None = None) -> list[SweepPoint]:
     record = {"config": {**vars(args), "out": str(args.out)}, "points": [p.row() for p in points]}
     written = [
         plot_sweep(args.out / "robustness.png", points, scenario=args.scenario),
-        write_text_atomically(args.out / "robustness.json", json.dumps(record, indent=2) + "\n"),
+        write_text_atomically(args.out / "robustness.json", strict_json(record)),
     ]
     print("wrote " + ", ".join(str(p) for p in written))
     return points

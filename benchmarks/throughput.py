@@ -13,7 +13,6 @@ largest batch.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 from collections.abc import Sequence
 from pathlib import Path
@@ -24,7 +23,7 @@ import numpy as np
 
 import multigoal_env  # noqa: F401  (registers the ids)
 from benchmarks.cells import CBF_SETTINGS
-from benchmarks.output import write_text_atomically
+from benchmarks.output import strict_json, write_text_atomically
 from benchmarks.timing import Case, Measurement, measure, peak_memory
 from wrappers import CBFSafetyFilter, SupervisorWrapper, VectorCBFSafetyFilter, VectorSupervisorWrapper
 
@@ -191,7 +190,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "rounds": args.rounds,
     }
     if args.out is not None:
-        write_text_atomically(args.out, json.dumps(result, indent=2))
+        write_text_atomically(args.out, strict_json(result))
         print(f"wrote {args.out}")
     return result
 

@@ -1,0 +1,30 @@
+"""Result files: strict JSON (no bare NaN), the committed ones included."""
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from benchmarks.output import strict_json
+
+DOCS = Path(__file__).resolve().parents[2] / "docs"
+
+
+def refuse(constant):
+    raise ValueError(f"not strict JSON: {constant}")
+
+
+def test_non_finite_values_become_null_at_any_depth():
+    text = strict_json({"a": math.nan, "b": [1.0, math.inf, {"c": -math.inf}], "d": (2, "x")})
+    assert json.loads(text, parse_constant=refuse) == {
+        "a": None,
+        "b": [1.0, None, {"c": None}],
+        "d": [2, "x"],
+    }
+    assert text.endswith("\n")
+
+
+@pytest.mark.parametrize("path", sorted(DOCS.glob("*/*.json")), ids=lambda p: str(p.relative_to(DOCS)))
+def test_every_committed_result_file_is_strict_json(path):
+    json.loads(path.read_text(), parse_constant=refuse)
