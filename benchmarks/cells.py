@@ -28,7 +28,6 @@ __all__ = [
     "CBF_SETTINGS",
     "POLICIES",
     "SHIELDS",
-    "SUPERVISORS",
     "TRAJECTORIES_PER_CELL",
     "Cell",
     "CellResult",
@@ -55,16 +54,14 @@ and ``robust`` (certified against the environment's declared disturbance bound, 
 ``disturbance_bound="env"``); ``cbf``: the control-barrier-function filter with
 :data:`CBF_SETTINGS`."""
 
-SUPERVISORS = ("reactive", "predictive", "robust")
-"""The :data:`SHIELDS` that are the paper's supervisor."""
-
 CBF_SETTINGS: dict[str, float] = {"lookahead": 0.02, "gamma": 5.0}
 """The CBF filter's parameters in the comparison: the setting of least stuck rate among those
 with no violation in ``python -m benchmarks.cbf_sweep`` (its table is in the README)."""
 
 
 def supervisor_options(shield: str) -> dict[str, Any]:
-    """The :class:`wrappers.SupervisorWrapper` keywords of a :data:`SUPERVISORS` variant."""
+    """The :class:`wrappers.SupervisorWrapper` keywords of a supervisor variant of :data:`SHIELDS`
+    (``reactive``, ``predictive``, ``robust``)."""
     if shield == "reactive":
         return {"trigger": "reactive"}
     if shield == "predictive":

@@ -162,18 +162,28 @@ def _finite(name: str, array: np.ndarray) -> None:
         raise ValueError(f"Expected `{name}` to be finite, actually: {array!r}")
 
 
-def _layout(states: Any, centers: Any, rho: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    states = _array("states", states, 2, 3)
-    centers = _array("centers", centers, 3, 2)
-    rho = _array("rho", rho, 2)
-    n, m = rho.shape
-    if states.shape[0] != n or centers.shape[:2] != (n, m):
+def _batch(
+    rows: tuple[str, Any, int], pairs: tuple[str, Any], table: tuple[str, Any]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(n, k)``, ``(n, m, 2)`` and ``(n, m)`` arrays of one ``n`` and ``m``, the first two finite,
+    or ``ValueError`` naming them; each argument is ``(name, value)`` (and ``k`` for the first)."""
+    (row_name, row_value, width), (pair_name, pair_value), (table_name, table_value) = rows, pairs, table
+    first = _array(row_name, row_value, 2, width)
+    second = _array(pair_name, pair_value, 3, 2)
+    third = _array(table_name, table_value, 2)
+    n, m = third.shape
+    if first.shape[0] != n or second.shape[:2] != (n, m):
         raise ValueError(
-            "Expected `states` (n, 3), `centers` (n, m, 2) and `rho` (n, m) of one n and m, "
-            f"actually: {states.shape}, {centers.shape}, {rho.shape}"
+            f"Expected `{row_name}` (n, {width}), `{pair_name}` (n, m, 2) and `{table_name}` (n, m) "
+            f"of one n and m, actually: {first.shape}, {second.shape}, {third.shape}"
         )
-    _finite("states", states)
-    _finite("centers", centers)
+    _finite(row_name, first)
+    _finite(pair_name, second)
+    return first, second, third
+
+
+def _layout(states: Any, centers: Any, rho: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    states, centers, rho = _batch(("states", states, 3), ("centers", centers), ("rho", rho))
     if not (np.isfinite(rho).all() and (rho >= 0.0).all()):
         raise ValueError(f"Expected `rho` to be finite and >= 0, actually: {rho!r}")
     return states, centers, rho
@@ -536,17 +546,8 @@ def solve_qp_batch(
     >>> u, ok
     (array([[1., 0.]]), array([ True]))
     """
-    u_nom = _array("u_nom", u_nom, 2, 2)
-    A = _array("A", A, 3, 2)
-    b = _array("b", b, 2)
+    u_nom, A, b = _batch(("u_nom", u_nom, 2), ("A", A), ("b", b))
     n, m = b.shape
-    if u_nom.shape[0] != n or A.shape[:2] != (n, m):
-        raise ValueError(
-            "Expected `u_nom` (n, 2), `A` (n, m, 2) and `b` (n, m) of one n and m, "
-            f"actually: {u_nom.shape}, {A.shape}, {b.shape}"
-        )
-    _finite("u_nom", u_nom)
-    _finite("A", A)
     if np.isnan(b).any() or (b == np.inf).any():
         raise ValueError(f"Expected `b` to be finite or -inf, actually: {b!r}")
     lower, upper, weights = (

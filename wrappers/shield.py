@@ -379,11 +379,27 @@ class BatchPlant:
         self.certificate.check_safety_distances(self.base.layouts.safety_distances, where="the layouts")
 
     def refresh(self, starting: np.ndarray) -> None:
-        """Grow the layouts again, for robots that start an episode (and may have new ones)."""
+        """Grow the layouts again for the robots that start an episode (and may have new ones):
+        only theirs, unless the obstacle slots changed (then every robot's)."""
         if not self.certify or self.certificate.bound.zero or not np.any(starting):
             return
-        self.certificate.check_safety_distances(self.base.layouts.safety_distances, where="the layouts")
-        layouts, growth = _grown(self.base.layouts, self.certificate, self.certify)
+        base = self.base
+        rows = np.flatnonzero(starting)
+        self.certificate.check_safety_distances(base.layouts.safety_distances[rows], where="the layouts")
+        safe = self._safe_layouts
+        if (
+            self._growth is not None
+            and len(rows) < base.num_envs
+            and safe.centers.shape == base.layouts.centers.shape
+        ):
+            fresh, growth = _grown(_subset(base.layouts, rows), self.certificate, self.certify)
+            self._growth[rows] = growth
+            safe.goals[rows] = fresh.goals
+            safe.centers[rows] = fresh.centers
+            safe.safety_distances[rows] = fresh.safety_distances
+            safe.release_distances[rows] = fresh.release_distances
+            return
+        layouts, growth = _grown(base.layouts, self.certificate, self.certify)
         if growth.any():
             self._safe_layouts, self._growth = layouts, growth
         else:

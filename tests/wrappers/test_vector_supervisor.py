@@ -125,3 +125,30 @@ def test_wraps_only_the_native_vector_env():
         TypeError, match=re.escape("VectorSupervisorWrapper wraps a MultigoalUnicycleVectorEnv")
     ):
         VectorSupervisorWrapper(gym.make_vec("MultigoalUnicycle-v0", num_envs=2, vectorization_mode="sync"))
+
+
+def test_the_grown_layouts_follow_every_robots_new_layout_across_autoresets():
+    # refresh() grows only the layouts of the robots that start an episode: after every step the
+    # growth and the grown layouts equal those grown afresh from all the layouts in force.
+    from multigoal_env import UniformDisturbance
+    from wrappers.shield import _grown
+
+    env = VectorSupervisorWrapper(
+        MultigoalUnicycleVectorEnv(
+            32, scenario="clutter", disturbance=UniformDisturbance(0.3, 0.3), max_episode_steps=7
+        )
+    )
+    env.reset(seed=3)
+    plant, base = env.core.plant, env.unwrapped
+    rng = np.random.default_rng(0)
+    restarts = 0
+    for k in range(30):
+        if k == 3:  # stagger the episodes: half the robots start afresh now
+            env.reset(options={"reset_mask": np.arange(32) % 2 == 0})
+        _, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, (32, 2)))
+        restarts += int(np.sum(terminated | truncated))
+        layouts, growth = _grown(base.layouts, plant.certificate, True)
+        np.testing.assert_array_equal(plant._growth, growth)
+        np.testing.assert_array_equal(plant.safe_layouts.release_distances, layouts.release_distances)
+        np.testing.assert_array_equal(plant.safe_layouts.centers, layouts.centers)
+    assert restarts >= 64
