@@ -3,9 +3,9 @@
 Importing the package loads the controllers only (NumPy and the environment's modules), so that
 :mod:`wrappers` can use the obstacle avoider without loading the harness. The harness names
 (:func:`evaluate`, :func:`summarize`, :func:`record_episode`, :data:`EVALUATION_SEED`,
-:func:`load_pretrained`, :data:`PRETRAINED_MODELS`) are still reachable as ``agents.<name>``:
-they are imported on first use (PEP 562), from :mod:`agents.rollout`, :mod:`agents.metrics`,
-:mod:`agents.recording` and :mod:`agents.pretrained`.
+:func:`load_pretrained`, :func:`load_model`, :data:`PRETRAINED_MODELS`) are still reachable as
+``agents.<name>``: they are imported on first use (PEP 562), from :mod:`agents.rollout`,
+:mod:`agents.metrics`, :mod:`agents.recording` and :mod:`agents.pretrained`.
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ _LAZY: dict[str, tuple[str, str]] = {
     "PRETRAINED_MODELS": ("agents.pretrained", "MODELS"),
     "evaluate": ("agents.rollout", "evaluate"),
     "load_pretrained": ("agents.pretrained", "load_pretrained"),
+    "load_model": ("agents.pretrained", "load_model"),
     "record_episode": ("agents.recording", "record_episode"),
     "summarize": ("agents.metrics", "summarize"),
 }
@@ -47,6 +48,7 @@ __all__ = [
     "TurnOscillationPolicy",
     "evaluate",
     "goal_stabilizer_law",
+    "load_model",
     "load_pretrained",
     "obstacle_avoider_law",
     "record_episode",

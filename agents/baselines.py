@@ -20,7 +20,7 @@ import numpy as np
 
 from agents.policy import check_gain
 from multigoal_env.action import ActionScaling
-from multigoal_env.observation import HEAD_SIZE
+from multigoal_env.observation import slot_index
 
 __all__ = [
     "AdversarialPolicy",
@@ -29,6 +29,11 @@ __all__ = [
     "SkimmingPolicy",
     "TurnOscillationPolicy",
 ]
+
+# The first slot (the obstacle of smallest clearance) of the observation.
+_PRESENT, _AHEAD, _LEFT, _RHO = (
+    slot_index(name) for name in ("present", "obstacle_ahead", "obstacle_left", "safety_distance")
+)
 
 
 class RandomPolicy:
@@ -72,8 +77,8 @@ class AdversarialPolicy:
         self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
     ) -> tuple[np.ndarray, None]:
         obs = np.asarray(observation, dtype=np.float64)
-        ahead, left, rho = obs[..., HEAD_SIZE], obs[..., HEAD_SIZE + 1], obs[..., HEAD_SIZE + 2]
-        bearing = np.where(rho > 0.0, np.arctan2(left, ahead), 0.0)
+        ahead, left, seen = obs[..., _AHEAD], obs[..., _LEFT], obs[..., _PRESENT] > 0.5
+        bearing = np.where(seen, np.arctan2(left, ahead), 0.0)
         omega = self.gain * bearing
         v = np.full_like(omega, self.scaling.max_speed)
         return self.scaling.to_action(v, omega), None
@@ -82,8 +87,8 @@ class AdversarialPolicy:
 def _nearest(observation: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The nearest obstacle's bearing, its distance and ρ in the robot's frame, and whether any."""
     obs = np.asarray(observation, dtype=np.float64)
-    ahead, left, rho = obs[..., HEAD_SIZE], obs[..., HEAD_SIZE + 1], obs[..., HEAD_SIZE + 2]
-    seen = rho > 0.0
+    ahead, left, rho = obs[..., _AHEAD], obs[..., _LEFT], obs[..., _RHO]
+    seen = obs[..., _PRESENT] > 0.5
     return np.where(seen, np.arctan2(left, ahead), 0.0), np.hypot(ahead, left), rho, seen
 
 

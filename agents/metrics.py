@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["EpisodeStats", "Rate", "Summary", "summarize", "wilson_interval"]
+__all__ = ["EpisodeStats", "Rate", "Summary", "evaluation_line", "number", "summarize", "wilson_interval"]
 
 # The float metrics of :class:`Summary`, in the order of its dictionary (and so of the CSV).
 _MEASURES = (
@@ -32,6 +32,12 @@ _MEASURES = (
     "max_correction",
     "chattering",
 )
+
+
+def number(value: float, spec: str = ".3f") -> str:
+    """``value`` formatted with ``spec``, or ``–`` when it is undefined (NaN: e.g. the time to goal
+    of a set of episodes none of which reached it), as the benchmark tables print it."""
+    return "–" if math.isnan(value) else format(value, spec)
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]:
@@ -221,3 +227,14 @@ def summarize(stats: EpisodeStats) -> Summary:
         max_correction=float(stats.max_correction.max()) if n else math.nan,
         chattering=float(stats.chatter.sum() / pairs) if pairs else 0.0,
     )
+
+
+def evaluation_line(summary: Summary, *, supervised: bool) -> str:
+    """One line of an evaluation's results, ``–`` for what is undefined (no success: no time)."""
+    line = (
+        f"success {summary.success}, violation {summary.failure}, mean cost {number(summary.mean_cost)}, "
+        f"mean time to goal {number(summary.time_to_goal, '.2f')} s"
+    )
+    if supervised:
+        line += f", overridden {number(100 * summary.overridden_share, '.1f')} % of steps"
+    return line

@@ -1,13 +1,30 @@
-"""Training a nominal policy with Stable-Baselines3, on the bare environment or under the supervisor.
+"""Training a nominal policy with Stable-Baselines3: on the bare environment, under the
+supervisor, or with a cost limit (PPO-Lagrangian).
 
 ``python -m agents.train --algo ppo --supervised --timesteps 300000 --seed 0 --out model.zip``
 
 trains on ``--n-envs`` copies (``SubprocVecEnv`` when more than one; each wrapped in SB3's
-``Monitor`` with the safety cost and the success recorded), evaluates during training with an
-``EvalCallback`` on its own seeds, shows a progress bar, writes TensorBoard logs when asked, then
-saves the model and evaluates it on held-out starts (:data:`agents.rollout.EVALUATION_SEED`
-onwards, disjoint from the training seeds ``seed + i``). Under ``--supervised`` the environment
-is ``SupervisorWrapper(env, override_penalty=...)``, and the held-out evaluation too is supervised.
+``Monitor`` with the safety cost and the success recorded), then saves the model and evaluates it
+on held-out starts (:data:`agents.rollout.EVALUATION_SEED` onwards, disjoint from the training
+seeds ``seed + i``). Under ``--supervised`` the environment is
+``SupervisorWrapper(env, override_penalty=...)``, and the held-out evaluation too is supervised.
+``--algo ppo-lagrangian --cost-limit C`` trains PPO on the reward minus ``λ`` times the cost, with
+``λ`` learned (:mod:`agents.lagrangian`).
+
+What a run shows and keeps:
+
+* SB3's logger (stdout with ``--verbose 1``, TensorBoard with ``--tensorboard DIR``) gets
+  ``rollout/ep_cost_mean``, ``rollout/violation_rate``, ``rollout/success_rate`` and, supervised,
+  ``rollout/override_rate``; the same under ``eval/`` (:mod:`agents.callbacks`); and ``λ`` under
+  ``lagrangian/``.
+* Every ``--eval-freq`` steps an evaluation on episodes of its own seeds prints one line and
+  saves the best model so far (by success, then lower cost) beside the model, as
+  ``<name>-best.zip``.
+* A warning when the run is too short to learn (fewer steps than one PPO rollout, or than SAC's
+  ``learning_starts``).
+* The model's card (``<name>.json``): the configuration, the command that reproduces it (every
+  option), every hyperparameter the algorithm was built with (defaults included), the seeds, the
+  library versions, the training time, the best evaluation and the held-out one.
 
 :func:`train` is the library function behind the command.
 """
@@ -15,8 +32,13 @@ is ``SupervisorWrapper(env, override_penalty=...)``, and the held-out evaluation
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
+import math
+import os
+import platform
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from functools import partial
@@ -26,7 +48,17 @@ from typing import TYPE_CHECKING, Any
 from gymnasium.vector import AutoresetMode
 
 import multigoal_env
-from agents.metrics import Summary
+from agents.cli import command_parser, non_negative_float, non_negative_int, positive_float, positive_int
+from agents.metrics import Summary, evaluation_line
+from agents.output import (
+    OutputError,
+    OutputLock,
+    check_writable,
+    exit_on_interrupt,
+    publish_files,
+    strict_json,
+)
+from agents.pretrained import file_sha256
 from agents.rollout import EVALUATION_SEED, evaluate
 from multigoal_env import MultigoalUnicycleVectorEnv
 from wrappers import SupervisorWrapper, VectorSupervisorWrapper
@@ -37,15 +69,39 @@ if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
     from stable_baselines3.common.callbacks import BaseCallback
 
-__all__ = ["ALGORITHMS", "TrainConfig", "TrainResult", "algorithm_class", "main", "train"]
+__all__ = [
+    "ALGORITHMS",
+    "TrainConfig",
+    "TrainResult",
+    "algorithm_class",
+    "budget_warnings",
+    "build_parser",
+    "config_from_args",
+    "main",
+    "resolved_hyperparameters",
+    "train",
+]
 
-ALGORITHMS = ("ppo", "sac")
-"""The algorithms offered: Stable-Baselines3's PPO and SAC (:func:`algorithm_class`)."""
+ALGORITHMS = ("ppo", "ppo-lagrangian", "sac")
+"""The algorithms offered: Stable-Baselines3's PPO and SAC, and PPO-Lagrangian (SB3's PPO on the
+Lagrangian reward of :mod:`agents.lagrangian`; :func:`algorithm_class`)."""
 ENV_IDS = {scenario: env_id for env_id, scenario in multigoal_env.ENV_IDS.items()}
 MONITOR_KEYWORDS = ("episode_cost", "is_success")
 VEC_ENVS = ("subproc", "native")
 CALLBACK_EVAL_SEED = 500_000
-"""Seed of the EvalCallback's environments (their own stream, apart from training and held-out)."""
+"""Seed of the evaluations during training (their own stream, apart from training and held-out)."""
+CALLBACK_EPISODES = 20
+"""Episodes of each evaluation during training (the same episodes every time)."""
+_NOT_HYPERPARAMETERS = (
+    "self",
+    "policy",
+    "env",
+    "tensorboard_log",
+    "verbose",
+    "seed",
+    "device",
+    "_init_setup_model",
+)
 
 
 def algorithm_class(name: str) -> type[BaseAlgorithm]:
@@ -55,7 +111,7 @@ def algorithm_class(name: str) -> type[BaseAlgorithm]:
     """
     from stable_baselines3 import PPO, SAC
 
-    classes: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
+    classes: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "ppo-lagrangian": PPO, "sac": SAC}
     if name not in classes:
         raise ValueError(f"Expected `algo` in {sorted(ALGORITHMS)}, actually: {name!r}")
     return classes[name]
@@ -74,6 +130,52 @@ DEFAULT_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
     },
     "sac": {"learning_rate": 3e-4, "buffer_size": 200_000, "learning_starts": 5_000, "batch_size": 256},
 }
+DEFAULT_HYPERPARAMETERS["ppo-lagrangian"] = DEFAULT_HYPERPARAMETERS["ppo"]
+
+
+def resolved_hyperparameters(algo: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Every keyword the algorithm is built with: its own defaults, under
+    :data:`DEFAULT_HYPERPARAMETERS`, under ``overrides`` (the seed, the device, the verbosity and
+    the log directory are the run's, not hyperparameters).
+
+    :param algo: one of :data:`ALGORITHMS`.
+    :param overrides: keywords over the project's defaults.
+    """
+    signature = inspect.signature(algorithm_class(algo).__init__)
+    values = {
+        name: parameter.default
+        for name, parameter in signature.parameters.items()
+        if name not in _NOT_HYPERPARAMETERS and parameter.default is not inspect.Parameter.empty
+    }
+    unknown = sorted(set(overrides or {}) - set(values))
+    if unknown:
+        raise ValueError(f"Unknown hyperparameters of {algo!r}: {unknown}; known: {sorted(values)}")
+    return {**values, **DEFAULT_HYPERPARAMETERS[algo], **(overrides or {})}
+
+
+def budget_warnings(config: TrainConfig, hyperparameters: dict[str, Any]) -> list[str]:
+    """Why ``config`` is too short to learn, if it is (one message per reason).
+
+    :param config: the run.
+    :param hyperparameters: the algorithm's keywords (:func:`resolved_hyperparameters`).
+    """
+    messages = []
+    if config.algo in ("ppo", "ppo-lagrangian"):
+        rollout = hyperparameters["n_steps"] * config.n_envs
+        if config.timesteps < rollout:
+            messages.append(
+                f"`timesteps` = {config.timesteps} is less than one PPO rollout (n_steps * n_envs = "
+                f"{hyperparameters['n_steps']} * {config.n_envs} = {rollout}): the policy is updated "
+                f"once at most and will learn next to nothing"
+            )
+    if config.algo == "sac":
+        starts = hyperparameters["learning_starts"]
+        if config.timesteps <= starts:
+            messages.append(
+                f"`timesteps` = {config.timesteps} is not more than SAC's `learning_starts` = {starts}: "
+                f"no gradient step is taken and the policy stays as initialised"
+            )
+    return messages
 
 
 @dataclass(frozen=True)
@@ -94,6 +196,9 @@ class TrainConfig:
     :param vec_env: ``"subproc"``: ``n_envs`` single environments in subprocesses (SB3's
         ``make_vec_env``); ``"native"``: the native vector environment (and batched supervisor)
         through :class:`wrappers.SB3VecEnv`, in this process.
+    :param verbose: SB3's verbosity (0 silent, 1 the logger's tables and the evaluation lines).
+    :param cost_limit: ``C``, PPO-Lagrangian's limit on the episode cost (``ppo-lagrangian`` only).
+    :param lagrangian_lr: ``η``, the learning rate of its multiplier (``ppo-lagrangian`` only).
     :param hyperparameters: keywords of the algorithm, over :data:`DEFAULT_HYPERPARAMETERS`.
     """
 
@@ -109,6 +214,9 @@ class TrainConfig:
     tensorboard: str | None = None
     progress_bar: bool = True
     vec_env: str = "subproc"
+    verbose: int = 1
+    cost_limit: float = 0.05
+    lagrangian_lr: float = 0.05
     hyperparameters: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -122,17 +230,29 @@ class TrainConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"Expected `{name}` to be a positive integer, actually: {value!r}")
-        if not (isinstance(self.override_penalty, (int, float)) and self.override_penalty >= 0.0):
-            raise ValueError(
-                f"Expected `override_penalty` to be non-negative, actually: {self.override_penalty!r}"
-            )
+        for name in ("override_penalty", "cost_limit", "lagrangian_lr"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"Expected `{name}` to be a finite number, actually: {value!r}")
+            if value < 0.0 or (name == "lagrangian_lr" and value == 0.0):
+                kind = "positive" if name == "lagrangian_lr" else "non-negative"
+                raise ValueError(f"Expected `{name}` to be {kind}, actually: {value!r}")
+        if self.verbose not in (0, 1, 2) or isinstance(self.verbose, bool):
+            raise ValueError(f"Expected `verbose` in (0, 1, 2), actually: {self.verbose!r}")
+        if not isinstance(self.hyperparameters, dict):
+            raise ValueError(f"Expected `hyperparameters` to be a dict, actually: {self.hyperparameters!r}")
 
     @property
     def env_id(self) -> str:
         return ENV_IDS[self.scenario]
 
+    @property
+    def lagrangian(self) -> bool:
+        return self.algo == "ppo-lagrangian"
+
     def command(self, out: Path | str) -> str:
-        """The command line that reproduces this configuration."""
+        """The command line that reproduces this configuration: every option that shapes the model
+        or its card, defaults included (the progress bar and the verbosity do not)."""
         flags = [
             f"--algo {self.algo}",
             "--supervised" if self.supervised else "--no-supervised",
@@ -143,8 +263,15 @@ class TrainConfig:
         ]
         if self.supervised:
             flags.append(f"--override-penalty {self.override_penalty:g}")
+        if self.lagrangian:
+            flags.append(f"--cost-limit {self.cost_limit:g} --lagrangian-lr {self.lagrangian_lr:g}")
+        flags.append(f"--eval-episodes {self.eval_episodes} --eval-freq {self.eval_freq}")
         if self.vec_env != "subproc":
             flags.append(f"--vec-env {self.vec_env}")
+        if self.hyperparameters:
+            flags.append(f"--hyperparameters '{json.dumps(self.hyperparameters, sort_keys=True)}'")
+        if self.tensorboard is not None:
+            flags.append(f"--tensorboard {self.tensorboard}")
         return f"python -m agents.train {' '.join(flags)} --out {out}"
 
 
@@ -170,7 +297,8 @@ def _make_env(config: TrainConfig, *, n_envs: int, seed: int, monitor: bool) -> 
 
     # One class for training and callback evaluation (SB3 warns otherwise).
     return make_vec_env(
-        config.env_id,
+        # "module:id": a subprocess imports the module (which registers the ids) before making it.
+        f"multigoal_env:{config.env_id}",
         n_envs=n_envs,
         seed=seed,
         vec_env_cls=SubprocVecEnv if config.n_envs > 1 else DummyVecEnv,
@@ -198,52 +326,112 @@ def _make_native_env(config: TrainConfig, *, n_envs: int, seed: int) -> Any:
     return vec
 
 
+def _versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    versions = {"python": platform.python_version()}
+    for package in ("multigoal-unicycle", "gymnasium", "numpy", "stable-baselines3", "torch"):
+        try:
+            versions[package] = version(package)
+        except PackageNotFoundError:  # running from a clone that is not installed
+            versions[package] = "not installed"
+    return versions
+
+
+def _jsonable(value: Any) -> Any:
+    """A hyperparameter as JSON can hold it (classes and callables by name)."""
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    return getattr(value, "__qualname__", repr(value))
+
+
 def train(config: TrainConfig, out: Path | str, *, callbacks: Sequence[BaseCallback] = ()) -> TrainResult:
-    """Train, save to ``out`` (with ``out``'s ``.json`` beside it: the configuration, the command,
-    the training time and the held-out evaluation), and evaluate.
+    """Train, save to ``out`` (with ``out``'s ``.json`` beside it: the card), and evaluate.
 
     :param config: what to train.
-    :param out: where to save the model (``.zip`` is added when missing).
-    :param callbacks: run beside the ``EvalCallback`` (e.g. to watch the training infos).
+    :param out: where to save the model (``.zip`` is added when missing); the best model of the
+        evaluations during training goes beside it, as ``<name>-best.zip``.
+    :param callbacks: run beside the project's (e.g. to watch the training infos).
     """
-    from stable_baselines3.common.callbacks import CallbackList, EvalCallback
-
     out = Path(out)
     if out.suffix != ".zip":
         out = out.with_suffix(".zip")
-    out.parent.mkdir(parents=True, exist_ok=True)
+    check_writable(out)
+    lock = OutputLock(out)
+    lock.acquire()  # before any work: a second run on the same --out fails now, not at the end
+    staged = {out.parent / f".{out.name}.new-{os.getpid()}.zip": out}
+    staged[out.parent / f".{out.name}.new-{os.getpid()}.json"] = out.with_suffix(".json")
+    try:
+        return _train(config, out, staged, callbacks)
+    finally:
+        for path in staged:
+            path.unlink(missing_ok=True)
+        lock.release()
+
+
+def _train(
+    config: TrainConfig,
+    out: Path,
+    staged: dict[Path, Path],
+    callbacks: Sequence[BaseCallback],
+) -> TrainResult:
+    from stable_baselines3.common.callbacks import CallbackList
+
+    from agents.callbacks import SafetyEvalCallback, SafetyLogCallback
+    from agents.lagrangian import LagrangeMultiplier, LagrangeMultiplierCallback, LagrangianReward
+
+    staged_model, staged_card = list(staged)
+    hyperparameters = resolved_hyperparameters(config.algo, config.hyperparameters)
+    for message in budget_warnings(config, hyperparameters):
+        warnings.warn(message, UserWarning, stacklevel=2)
     make = _make_native_env if config.vec_env == "native" else partial(_make_env, monitor=True)
     env = make(config, n_envs=config.n_envs, seed=config.seed)
-    eval_env = make(config, n_envs=1, seed=CALLBACK_EVAL_SEED + config.seed)
-    hyperparameters = {**DEFAULT_HYPERPARAMETERS[config.algo], **config.hyperparameters}
+    own: list[BaseCallback] = [SafetyLogCallback()]
+    multiplier = None
+    if config.lagrangian:
+        multiplier = LagrangeMultiplier(cost_limit=config.cost_limit, learning_rate=config.lagrangian_lr)
+        env = LagrangianReward(env, multiplier)
+        own.append(LagrangeMultiplierCallback(env))
+    evaluation = SafetyEvalCallback(
+        scenario=config.scenario,
+        supervised=config.supervised,
+        episodes=CALLBACK_EPISODES,
+        seed=CALLBACK_EVAL_SEED + config.seed,
+        eval_freq=max(1, config.eval_freq // config.n_envs),
+        best_model_path=out.with_name(f"{out.stem}-best.zip"),
+        verbose=min(config.verbose, 1),
+    )
+    own.append(evaluation)
     model = algorithm_class(config.algo)(
         "MlpPolicy",
         env,
         seed=config.seed,
         device="cpu",
-        verbose=0,
+        verbose=config.verbose,
         tensorboard_log=config.tensorboard,
         **hyperparameters,
-    )
-    callback = EvalCallback(
-        eval_env,
-        n_eval_episodes=10,
-        eval_freq=max(1, config.eval_freq // config.n_envs),
-        deterministic=True,
-        verbose=0,
     )
     start = time.perf_counter()
     try:
         model.learn(
             total_timesteps=config.timesteps,
-            callback=CallbackList([callback, *callbacks]),
+            callback=CallbackList([*own, *callbacks]),
             progress_bar=config.progress_bar,
         )
     finally:
         env.close()
-        eval_env.close()
     seconds = time.perf_counter() - start
-    model.save(out)
+    model.save(staged_model)
+    if config.verbose >= 1:
+        print(
+            f"trained in {seconds:.0f} s; evaluating on {config.eval_episodes} held-out episodes "
+            f"(seeds {EVALUATION_SEED} onwards)",
+            flush=True,
+        )
     summary = evaluate(
         model,
         scenario=config.scenario,
@@ -251,36 +439,100 @@ def train(config: TrainConfig, out: Path | str, *, callbacks: Sequence[BaseCallb
         seed=EVALUATION_SEED,
         supervised=config.supervised,
     ).summary
-    record = {
-        "config": {k: v for k, v in asdict(config).items() if k not in ("tensorboard", "progress_bar")},
-        "command": config.command(out.name),
+    record: dict[str, Any] = {
+        "sha256": file_sha256(staged_model),
+        "config": {
+            k: v for k, v in asdict(config).items() if k not in ("tensorboard", "progress_bar", "verbose")
+        },
+        "command": config.command(out),
+        "hyperparameters": _jsonable(hyperparameters),
+        "seeds": {
+            "model": config.seed,
+            "training_envs": f"{config.seed} to {config.seed + config.n_envs - 1} (env i: seed + i)",
+            "evaluations_during_training": CALLBACK_EVAL_SEED + config.seed,
+            "held_out_evaluation": EVALUATION_SEED,
+        },
+        "versions": _versions(),
         "training_seconds": round(seconds, 1),
+        "best_during_training": evaluation.best_record,
         "evaluation": {"seed": EVALUATION_SEED, "supervised": config.supervised, **summary.as_dict()},
     }
-    out.with_suffix(".json").write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
+    if multiplier is not None:
+        record["lagrangian"] = {
+            "cost_limit": multiplier.cost_limit,
+            "learning_rate": multiplier.learning_rate,
+            "final_lambda": multiplier.value,
+            "max_lambda": max(multiplier.history, default=0.0),
+        }
+    staged_card.write_text(strict_json(record), encoding="utf-8")
+    publish_files(staged)  # the model and its card replace the previous pair together
     return TrainResult(model=model, path=out, seconds=seconds, evaluation=summary)
 
 
-def main(argv: Sequence[str] | None = None) -> TrainResult:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--algo", choices=sorted(ALGORITHMS), default="ppo")
+def _hyperparameters(text: str) -> dict[str, Any]:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise argparse.ArgumentTypeError(f"not JSON ({error}): {text!r}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command's options (every one with its default in ``--help``)."""
+    parser = command_parser("agents.train", __doc__)
+    parser.add_argument("--algo", choices=ALGORITHMS, default="ppo", help="the algorithm")
     parser.add_argument(
         "--supervised",
         action=argparse.BooleanOptionalAction,
         default=False,
-        help="train under SupervisorWrapper (default: the bare environment)",
+        help="train under SupervisorWrapper (else the bare environment)",
     )
-    parser.add_argument("--scenario", choices=sorted(ENV_IDS), default="paper")
-    parser.add_argument("--timesteps", type=int, default=300_000)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--n-envs", type=int, default=8)
-    parser.add_argument("--override-penalty", type=float, default=0.5)
-    parser.add_argument("--eval-episodes", type=int, default=200, help="held-out episodes after training")
-    parser.add_argument("--eval-freq", type=int, default=50_000, help="steps between callback evaluations")
+    parser.add_argument("--scenario", choices=sorted(ENV_IDS), default="paper", help="the scenario")
+    parser.add_argument(
+        "--timesteps", type=positive_int, default=300_000, help="environment steps of training"
+    )
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, help="seed of the model and of training env i (seed + i)"
+    )
+    parser.add_argument("--n-envs", type=positive_int, default=8, help="training environments")
+    parser.add_argument(
+        "--override-penalty",
+        type=non_negative_float,
+        default=0.5,
+        help="reward penalty per overridden step (supervised)",
+    )
+    parser.add_argument(
+        "--cost-limit",
+        type=non_negative_float,
+        default=0.05,
+        help="ppo-lagrangian: limit C on the episode cost",
+    )
+    parser.add_argument(
+        "--lagrangian-lr",
+        type=positive_float,
+        default=0.05,
+        help="ppo-lagrangian: learning rate of the multiplier",
+    )
+    parser.add_argument(
+        "--eval-episodes", type=positive_int, default=200, help="held-out episodes after training"
+    )
+    parser.add_argument(
+        "--eval-freq",
+        type=positive_int,
+        default=50_000,
+        help="steps (all envs) between evaluations during training",
+    )
     parser.add_argument("--tensorboard", default=None, help="directory for TensorBoard logs")
-    parser.add_argument("--no-progress-bar", action="store_true")
+    parser.add_argument(
+        "--hyperparameters",
+        type=_hyperparameters,
+        default={},
+        help="JSON object of the algorithm's keywords over the project's defaults",
+    )
+    parser.add_argument("--verbose", type=int, choices=(0, 1, 2), default=1, help="SB3's verbosity")
+    parser.add_argument("--no-progress", "--no-progress-bar", action="store_true", help="no progress bar")
     parser.add_argument(
         "--vec-env",
         choices=VEC_ENVS,
@@ -288,34 +540,55 @@ def main(argv: Sequence[str] | None = None) -> TrainResult:
         help="subprocesses of single envs, or the native vector env in this process",
     )
     parser.add_argument("--out", type=Path, required=True, help="where to save the model (.zip)")
+    return parser
+
+
+def config_from_args(args: argparse.Namespace) -> TrainConfig:
+    """The configuration the parsed options describe (``ValueError`` naming a bad one)."""
+    config = TrainConfig(
+        algo=args.algo,
+        supervised=args.supervised,
+        scenario=args.scenario,
+        timesteps=args.timesteps,
+        seed=args.seed,
+        n_envs=args.n_envs,
+        override_penalty=args.override_penalty,
+        eval_episodes=args.eval_episodes,
+        eval_freq=args.eval_freq,
+        tensorboard=args.tensorboard,
+        progress_bar=not args.no_progress,
+        vec_env=args.vec_env,
+        verbose=args.verbose,
+        cost_limit=args.cost_limit,
+        lagrangian_lr=args.lagrangian_lr,
+        hyperparameters=args.hyperparameters,
+    )
+    resolved_hyperparameters(config.algo, config.hyperparameters)
+    return config
+
+
+def main(argv: Sequence[str] | None = None) -> TrainResult:
+    start = time.perf_counter()
+    parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        config = TrainConfig(
-            algo=args.algo,
-            supervised=args.supervised,
-            scenario=args.scenario,
-            timesteps=args.timesteps,
-            seed=args.seed,
-            n_envs=args.n_envs,
-            override_penalty=args.override_penalty,
-            eval_episodes=args.eval_episodes,
-            eval_freq=args.eval_freq,
-            tensorboard=args.tensorboard,
-            progress_bar=not args.no_progress_bar,
-            vec_env=args.vec_env,
-        )
+        config = config_from_args(args)
     except ValueError as error:
         parser.error(str(error))
-    result = train(config, args.out)
+    try:
+        result = train(config, args.out)
+    except OutputError as error:  # a bad --out, or another run writing it: before any training
+        parser.error(str(error))
     s = result.evaluation
     print(f"saved {result.path} (and {result.path.with_suffix('.json').name}) after {result.seconds:.0f} s")
     print(
         f"held-out evaluation ({s.episodes} episodes from seed {EVALUATION_SEED}"
-        f"{', under the supervisor' if config.supervised else ''}): success {s.success}, "
-        f"violation {s.failure}, mean cost {s.mean_cost:.3f}, mean time to goal {s.time_to_goal:.2f} s"
+        f"{', under the supervisor' if config.supervised else ''}): "
+        f"{evaluation_line(s, supervised=config.supervised)}"
     )
+    print(f"(wall time {time.perf_counter() - start:.0f} s)")
     return result
 
 
 if __name__ == "__main__":
-    main()
+    exit_on_interrupt(main)

@@ -183,6 +183,7 @@ def run_attacks(
     episodes: int = 8,
     seconds: float = 6.0,
     seed: int = 0,
+    progress: bool = False,
 ) -> list[AttackResult]:
     """Every combination; a level of 0 runs once, without disturbance, whatever the models.
 
@@ -194,10 +195,15 @@ def run_attacks(
     :param episodes: episodes per cell.
     :param seconds: the length of an episode [s].
     :param seed: the seed of every cell's first episode.
+    :param progress: show a progress bar over the cells (tqdm, as SB3's), on stderr.
     """
+    from tqdm.auto import tqdm
+
     disturbances = [("none", 0.0)] if 0.0 in levels else []
     disturbances += [(m, d) for m, d in itertools.product(models, levels) if d > 0.0]
-    return [
-        run_attack(p, lay, dt, m, d, episodes=episodes, seconds=seconds, seed=seed)
-        for p, lay, dt, (m, d) in itertools.product(policies, layouts, periods, disturbances)
-    ]
+    cells = list(itertools.product(policies, layouts, periods, disturbances))
+    with tqdm(cells, unit="cell", disable=not progress, desc="attack") as bar:
+        return [
+            run_attack(p, lay, dt, m, d, episodes=episodes, seconds=seconds, seed=seed)
+            for p, lay, dt, (m, d) in bar
+        ]

@@ -1,7 +1,7 @@
 """Choosing the CBF filter's parameters fairly: stuck and failure rates over a grid.
 
 ``python -m benchmarks.cbf_sweep [--lookahead L ...] [--gamma G ...] [--policies ...]
-[--scenarios ...] [--episodes N] [--seed S] [--out DIR]``
+[--scenarios ...] [--episodes N] [--seed S] [--out DIR] [--no-progress]``
 
 runs a nominal policy (the paper's go-to-goal controller by default, or the benchmark's others)
 under :class:`wrappers.VectorCBFSafetyFilter` for every (look-ahead, γ) of the grid, on the
@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,12 +27,23 @@ from typing import Any
 
 from agents.metrics import Summary
 
-__all__ = ["DEFAULT_GAMMAS", "DEFAULT_LOOKAHEADS", "SweepPoint", "best", "main", "sweep"]
+__all__ = [
+    "DEFAULT_GAMMAS",
+    "DEFAULT_LOOKAHEADS",
+    "OUTPUT_NAMES",
+    "SweepPoint",
+    "best",
+    "build_parser",
+    "main",
+    "sweep",
+]
 
 DEFAULT_LOOKAHEADS = (0.01, 0.02, 0.05, 0.1, 0.2, 0.3)
 """[m] The look-ahead distances swept (the Robotarium uses 0.05 m, for robots 0.1 m across)."""
 DEFAULT_GAMMAS = (1.0, 2.0, 5.0, 10.0)
 """[1/s] The class-K rates swept; ``γ dt`` stays at most 0.5 at the default period."""
+OUTPUT_NAMES = ("cbf_sweep.json", "cbf_sweep.png")
+"""The files the command writes to ``--out`` (besides its ``MANIFEST.json``)."""
 
 
 @dataclass(frozen=True)
@@ -69,6 +81,7 @@ def sweep(
     scenarios: Sequence[str] = ("paper", "clutter"),
     episodes: int = 300,
     seed: int = 0,
+    progress: bool = False,
 ) -> list[SweepPoint]:
     """Each policy under the filter, for every setting and scenario.
 
@@ -78,21 +91,26 @@ def sweep(
     :param scenarios: scenario names.
     :param episodes: episodes per point (the benchmark's episodes of ``seed``).
     :param seed: the benchmark's seed.
+    :param progress: show a progress bar over the points (tqdm, as SB3's), on stderr.
     """
+    from tqdm.auto import tqdm
+
     from agents.rollout import evaluate
     from benchmarks.cells import episode_seed, make_policy, shield_factory
 
     points = []
-    for policy, scenario, lookahead, gamma in itertools.product(policies, scenarios, lookaheads, gammas):
-        settings = {"lookahead": float(lookahead), "gamma": float(gamma)}
-        result = evaluate(
-            make_policy(policy, scenario, seed),
-            scenario=scenario,
-            episodes=episodes,
-            seed=episode_seed(seed),
-            shield=shield_factory("cbf", settings),
-        )
-        points.append(SweepPoint(float(lookahead), float(gamma), policy, scenario, result.summary))
+    grid = list(itertools.product(policies, scenarios, lookaheads, gammas))
+    with tqdm(grid, unit="point", disable=not progress, desc="cbf_sweep") as bar:
+        for policy, scenario, lookahead, gamma in bar:
+            settings = {"lookahead": float(lookahead), "gamma": float(gamma)}
+            result = evaluate(
+                make_policy(policy, scenario, seed),
+                scenario=scenario,
+                episodes=episodes,
+                seed=episode_seed(seed),
+                shield=shield_factory("cbf", settings),
+            )
+            points.append(SweepPoint(float(lookahead), float(gamma), policy, scenario, result.summary))
     return points
 
 
@@ -168,58 +186,106 @@ def plot(path: Path, points: Sequence[SweepPoint]) -> Path:
     return save(fig, path)
 
 
-def main(argv: Sequence[str] | None = None) -> list[SweepPoint]:
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m benchmarks.cbf_sweep``."""
+    from agents.cli import command_parser, finite_float, non_negative_int, positive_int
     from benchmarks.cells import POLICIES
-    from benchmarks.output import strict_json, write_text_atomically
     from multigoal_env import SCENARIO_NAMES
 
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    parser = command_parser("benchmarks.cbf_sweep", __doc__)
+    # Positivity of --lookahead and --gamma is checked in main (finite_float rejects nan and inf).
+    parser.add_argument(
+        "--lookahead",
+        type=finite_float,
+        nargs="+",
+        default=list(DEFAULT_LOOKAHEADS),
+        metavar="L",
+        help="the filter's look-ahead distances l [m], positive",
     )
-    parser.add_argument("--lookahead", type=float, nargs="+", default=list(DEFAULT_LOOKAHEADS))
-    parser.add_argument("--gamma", type=float, nargs="+", default=list(DEFAULT_GAMMAS))
-    parser.add_argument("--policies", nargs="+", choices=list(POLICIES), default=["goal"])
-    parser.add_argument("--scenarios", nargs="+", choices=list(SCENARIO_NAMES), default=["paper", "clutter"])
-    parser.add_argument("--episodes", type=int, default=300, help="episodes per point")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("results/cbf_sweep"))
+    parser.add_argument(
+        "--gamma",
+        type=finite_float,
+        nargs="+",
+        default=list(DEFAULT_GAMMAS),
+        metavar="G",
+        help="the filter's class-K rates γ [1/s], positive",
+    )
+    parser.add_argument(
+        "--policies",
+        nargs="+",
+        choices=list(POLICIES),
+        default=["goal"],
+        metavar="POLICY",
+        help=f"nominal policies under the filter; any of {', '.join(POLICIES)}",
+    )
+    parser.add_argument(
+        "--scenarios",
+        nargs="+",
+        choices=list(SCENARIO_NAMES),
+        default=["paper", "clutter"],
+        metavar="SCENARIO",
+        help=f"scenarios of the benchmark's episodes; any of {', '.join(SCENARIO_NAMES)}",
+    )
+    parser.add_argument("--episodes", type=positive_int, default=300, metavar="N", help="episodes per point")
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, metavar="S", help="the benchmark's seed of the episodes"
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/cbf_sweep"),
+        metavar="DIR",
+        help="directory of cbf_sweep.json and cbf_sweep.png",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> list[SweepPoint]:
+    from agents.output import strict_json, write_text_atomically
+    from benchmarks.reports import output_set
+
+    start = time.perf_counter()
+    parser = build_parser()
     args = parser.parse_args(argv)
-    if args.episodes < 1:
-        parser.error(f"--episodes must be positive, got {args.episodes}")
     for name in ("lookahead", "gamma"):
         for value in getattr(args, name):
             if not (math.isfinite(value) and value > 0.0):
                 parser.error(f"--{name} must be positive and finite, got {value}")
-    points = sweep(
-        args.lookahead,
-        args.gamma,
-        policies=args.policies,
-        scenarios=args.scenarios,
-        episodes=args.episodes,
-        seed=args.seed,
-    )
-    print(markdown(points))
-    chosen = best(points)
-    print(f"best: {chosen}" if chosen else "best: none (every setting violates somewhere)")
-    payload = {
-        "config": {
-            "lookahead": args.lookahead,
-            "gamma": args.gamma,
-            "policies": args.policies,
-            "scenarios": args.scenarios,
-            "episodes": args.episodes,
-            "seed": args.seed,
-        },
-        "best": chosen,
-        "points": [p.row() for p in points],
-    }
-    written = [
-        write_text_atomically(args.out / "cbf_sweep.json", strict_json(payload)),
-        plot(args.out / "cbf_sweep.png", points),
-    ]
-    print("wrote " + ", ".join(str(p) for p in written))
+    # The output set first: a bad or busy --out fails now, before the sweep.
+    with output_set(parser, args.out, argv, known_names=OUTPUT_NAMES) as staging:
+        points = sweep(
+            args.lookahead,
+            args.gamma,
+            policies=args.policies,
+            scenarios=args.scenarios,
+            episodes=args.episodes,
+            seed=args.seed,
+            progress=not args.no_progress,
+        )
+        print(markdown(points))
+        chosen = best(points)
+        print(f"best: {chosen}" if chosen else "best: none (every setting violates somewhere)")
+        payload = {
+            "config": {
+                "lookahead": args.lookahead,
+                "gamma": args.gamma,
+                "policies": args.policies,
+                "scenarios": args.scenarios,
+                "episodes": args.episodes,
+                "seed": args.seed,
+            },
+            "best": chosen,
+            "points": [p.row() for p in points],
+        }
+        write_text_atomically(staging / "cbf_sweep.json", strict_json(payload))
+        plot(staging / "cbf_sweep.png", points)
+    print("wrote " + ", ".join(str(args.out / name) for name in OUTPUT_NAMES))
+    print(f"(wall time {time.perf_counter() - start:.0f} s)")
     return points
 
 
 if __name__ == "__main__":
-    main()
+    from agents.output import exit_on_interrupt
+
+    exit_on_interrupt(main)

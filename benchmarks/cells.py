@@ -44,6 +44,7 @@ POLICIES: dict[str, str] = {
     "goal": "the paper's go-to-goal controller (GoalStabilizer)",
     "ppo-bare": "shipped PPO trained on the bare environment",
     "ppo-supervised": "shipped PPO trained under the supervisor",
+    "ppo-lagrangian": "shipped PPO-Lagrangian trained on the bare environment with a cost limit",
     "random": "uniform random actions",
     "adversarial": "full speed at the nearest obstacle",
 }
@@ -54,7 +55,7 @@ and ``robust`` (certified against the environment's declared disturbance bound, 
 ``disturbance_bound="env"``); ``cbf``: the control-barrier-function filter with
 :data:`CBF_SETTINGS`."""
 
-CBF_SETTINGS: dict[str, float] = {"lookahead": 0.02, "gamma": 5.0}
+CBF_SETTINGS: dict[str, float] = {"lookahead": 0.02, "gamma": 10.0}
 """The CBF filter's parameters in the comparison: the setting of least stuck rate among those
 with no violation in ``python -m benchmarks.cbf_sweep`` (its table is in the README)."""
 
@@ -183,6 +184,8 @@ def make_policy(name: str, scenario: str, seed: int) -> Any:
         return _pretrained(f"ppo-{scenario}-bare")
     if name == "ppo-supervised":
         return _pretrained(f"ppo-{scenario}-supervised")
+    if name == "ppo-lagrangian":
+        return _pretrained(f"ppo-{scenario}-lagrangian")
     if name == "random":
         return RandomPolicy(seed=seed)
     if name == "adversarial":

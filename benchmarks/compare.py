@@ -1,16 +1,17 @@
 """The safety benchmark: violations and goal reaching across policies and shields.
 
 ``python -m benchmarks.compare [--policies ...] [--shields ...] [--scenarios ...] [--episodes N]
-[--disturbance D ...] [--seed S] [--out DIR] [--workers W]``
+[--disturbance D ...] [--seed S] [--out DIR] [--workers W] [--no-progress]``
 
 evaluates every (policy, shield, scenario, disturbance) cell (the shields: none, the paper's
 supervisor as reactive, predictive and robust, and the CBF filter) over the same episodes (same
 starts, layouts and disturbance sequences for every policy), prints the table, and writes
 ``results.csv``, ``results.json`` and the plots to ``--out`` (with the CBF filter among the
 shields, also ``cbf_stuck.png``: one episode where the filter gets stuck and the supervisor does
-not). The metrics are defined in the README; the functions behind the command are in
-:mod:`benchmarks.cells` (the cells and how each is run), :mod:`benchmarks.reports` (the table and
-files) and :mod:`benchmarks.plots`.
+not), as one set with its ``MANIFEST.json`` (an interrupted run leaves the previous set). The
+metrics are defined in the README; the functions behind the command are in :mod:`benchmarks.cells`
+(the cells and how each is run), :mod:`benchmarks.reports` (the table and files) and
+:mod:`benchmarks.plots`.
 """
 
 from __future__ import annotations
@@ -24,20 +25,29 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from agents.cli import command_parser, finite_float, non_negative_int, positive_int
+from agents.output import exit_on_interrupt
 from benchmarks.cells import POLICIES, SHIELDS, Cell, CellResult, contrast_episode, run_cell
 from benchmarks.plots import plot_clearance, plot_contrast, plot_failure_rates, plot_trajectories
-from benchmarks.reports import markdown_table, write_csv, write_json
+from benchmarks.reports import import_uninterrupted, markdown_table, output_set, write_csv, write_json
 from multigoal_env import SCENARIO_NAMES
 
-__all__ = ["DEFAULT_DISTURBANCES", "main", "run"]
+__all__ = ["DEFAULT_DISTURBANCES", "OUTPUT_NAMES", "build_parser", "main", "run"]
 
 DEFAULT_DISTURBANCES = (0.0, 0.25, 0.5)
+OUTPUT_NAMES = (
+    "results.csv",
+    "results.json",
+    "failure_rates.png",
+    "trajectories.png",
+    "clearance.png",
+    "cbf_stuck.png",
+)
+"""Every file the command may write to ``--out`` (besides its ``MANIFEST.json``)."""
 
 
 def _worker_init() -> None:
-    import torch
-
-    torch.set_num_threads(1)
+    import_uninterrupted("torch").set_num_threads(1)
 
 
 def _run(args: tuple[Cell, int, int]) -> CellResult:
@@ -91,30 +101,80 @@ def _contrast(policies: Sequence[str], scenarios: Sequence[str], seed: int) -> A
     return None
 
 
-def main(argv: Sequence[str] | None = None) -> list[CellResult]:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m benchmarks.compare``."""
+    parser = command_parser("benchmarks.compare", __doc__)
+    parser.add_argument(
+        "--policies",
+        nargs="+",
+        choices=list(POLICIES),
+        default=list(POLICIES),
+        metavar="POLICY",
+        help=f"nominal policies; any of {', '.join(POLICIES)}",
     )
-    parser.add_argument("--policies", nargs="+", choices=list(POLICIES), default=list(POLICIES))
-    parser.add_argument("--scenarios", nargs="+", choices=list(SCENARIO_NAMES), default=list(SCENARIO_NAMES))
-    parser.add_argument("--shields", nargs="+", choices=list(SHIELDS), default=list(SHIELDS))
-    parser.add_argument("--episodes", type=int, default=500, help="episodes per cell")
+    parser.add_argument(
+        "--scenarios",
+        nargs="+",
+        choices=list(SCENARIO_NAMES),
+        default=list(SCENARIO_NAMES),
+        metavar="SCENARIO",
+        help=f"scenarios; any of {', '.join(SCENARIO_NAMES)}",
+    )
+    parser.add_argument(
+        "--shields",
+        nargs="+",
+        choices=list(SHIELDS),
+        default=list(SHIELDS),
+        metavar="SHIELD",
+        help=f"shields over the policies; any of {', '.join(SHIELDS)}",
+    )
+    # A positive integer, checked in main.
+    parser.add_argument("--episodes", type=int, default=500, metavar="N", help="episodes per cell, positive")
+    # Non-negative, checked by Cell (finite_float rejects nan and inf).
     parser.add_argument(
         "--disturbance",
-        type=float,
+        type=finite_float,
         nargs="+",
         default=list(DEFAULT_DISTURBANCES),
-        help="uniform input disturbance bounds D: |d_v| <= D m/s, |d_ω| <= D rad/s (0: none)",
+        metavar="D",
+        help="uniform input disturbance bounds D >= 0: |d_v| <= D m/s, |d_ω| <= D rad/s (0: none)",
     )
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("results/compare"))
-    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
-    parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--seed", type=non_negative_int, default=0, metavar="S", help="the benchmark's seed")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/compare"),
+        metavar="DIR",
+        help="directory of the table files and plots",
+    )
+    parser.add_argument(
+        "--workers",
+        type=positive_int,
+        default=min(2, os.cpu_count() or 1),
+        metavar="W",
+        help="worker processes (1: run in this one)",
+    )
+    parser.add_argument(
+        "--plot-disturbance",
+        type=finite_float,
+        default=None,
+        metavar="D",
+        help="the level whose episodes trajectories.png draws (one of --disturbance); default the smallest",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> list[CellResult]:
+    parser = build_parser()
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be positive, got {args.episodes}")
-    if args.workers < 1:
-        parser.error(f"--workers must be positive, got {args.workers}")
+    if args.plot_disturbance is not None and args.plot_disturbance not in args.disturbance:
+        parser.error(
+            f"argument --plot-disturbance: expected one of --disturbance {args.disturbance}, "
+            f"got {args.plot_disturbance:g}"
+        )
     try:
         cells = [
             Cell(policy=p, shield=s, scenario=sc, disturbance=float(d))
@@ -122,55 +182,54 @@ def main(argv: Sequence[str] | None = None) -> list[CellResult]:
                 args.scenarios, args.disturbance, args.policies, args.shields
             )
         ]
-    except ValueError as error:
-        parser.error(str(error))
+    except ValueError as error:  # argparse has checked the choices: only a negative --disturbance is left
+        parser.error(f"argument --disturbance: {error}")
 
-    start = time.perf_counter()
-    results = run(
-        cells, episodes=args.episodes, seed=args.seed, workers=args.workers, progress=not args.no_progress
-    )
-    elapsed = time.perf_counter() - start
-
-    print(markdown_table(results))
-    print()
-    config: dict[str, Any] = {
-        "policies": args.policies,
-        "scenarios": args.scenarios,
-        "shields": args.shields,
-        "episodes": args.episodes,
-        "disturbances": args.disturbance,
-        "seed": args.seed,
-        "workers": args.workers,
-        "elapsed_seconds": round(elapsed, 1),
-    }
-    written = [
-        write_csv(args.out / "results.csv", results),
-        write_json(args.out / "results.json", results, config),
-    ]
-    written.append(
-        plot_failure_rates(args.out / "failure_rates.png", results, disturbance=min(args.disturbance))
-    )
-    if "paper" in args.scenarios:
-        written.append(
-            plot_trajectories(args.out / "trajectories.png", results, disturbance=min(args.disturbance))
+    # The output set first: a bad or busy --out fails now, before the run.
+    with output_set(parser, args.out, argv, known_names=OUTPUT_NAMES) as staging:
+        start = time.perf_counter()
+        results = run(
+            cells, episodes=args.episodes, seed=args.seed, workers=args.workers, progress=not args.no_progress
         )
-    written.append(plot_clearance(args.out / "clearance.png", results, disturbance=min(args.disturbance)))
-    if "cbf" in args.shields:
-        contrast = _contrast(args.policies, args.scenarios, args.seed)
-        if contrast is None:
-            print("no episode of the first 50 per policy and scenario where the CBF filter is stuck")
-        else:
-            print(
-                f"CBF stuck, supervisor at the goal: {contrast.policy} on {contrast.scenario}, "
-                f"reset(seed={contrast.seed})"
-            )
-            written.append(plot_contrast(args.out / "cbf_stuck.png", contrast))
+        elapsed = time.perf_counter() - start
+
+        print(markdown_table(results))
+        print()
+        config: dict[str, Any] = {
+            "policies": args.policies,
+            "scenarios": args.scenarios,
+            "shields": args.shields,
+            "episodes": args.episodes,
+            "disturbances": args.disturbance,
+            "seed": args.seed,
+            "workers": args.workers,
+            "elapsed_seconds": round(elapsed, 1),
+        }
+        written = [
+            write_csv(staging / "results.csv", results),
+            write_json(staging / "results.json", results, config),
+        ]
+        written.append(plot_failure_rates(staging / "failure_rates.png", results))  # every level
+        disturbance = min(args.disturbance) if args.plot_disturbance is None else args.plot_disturbance
+        if "paper" in args.scenarios:
+            written.append(plot_trajectories(staging / "trajectories.png", results, disturbance=disturbance))
+        written.append(plot_clearance(staging / "clearance.png", results))
+        if "cbf" in args.shields:
+            contrast = _contrast(args.policies, args.scenarios, args.seed)
+            if contrast is None:
+                print("no episode of the first 50 per policy and scenario where the CBF filter is stuck")
+            else:
+                print(
+                    f"CBF stuck, supervisor at the goal: {contrast.policy} on {contrast.scenario}, "
+                    f"reset(seed={contrast.seed})"
+                )
+                written.append(plot_contrast(staging / "cbf_stuck.png", contrast))
     print(
         f"{len(cells)} cells × {args.episodes} episodes in {elapsed:.0f} s; wrote "
-        + ", ".join(str(p) for p in written)
+        + ", ".join(str(args.out / p.name) for p in written)
     )
     return results
 
 
 if __name__ == "__main__":
-    main()
+    exit_on_interrupt(main)

@@ -57,6 +57,7 @@ def sweep(
     scenario: str = "paper",
     episodes: int = 200,
     seed: int = 0,
+    progress: bool = False,
 ) -> list[SweepPoint]:
     """The supervised go-to-goal controller at every level, model and trigger, on the same episodes.
 
@@ -66,24 +67,27 @@ def sweep(
     :param scenario: the scenario name.
     :param episodes: episodes per point.
     :param seed: the benchmark's seed (:func:`benchmarks.cells.episode_seed`).
+    :param progress: show a progress bar over the points (tqdm, as SB3's), on stderr.
     """
+    from tqdm.auto import tqdm
+
     points = []
-    for model in models:
-        for trigger in triggers:
-            for level in levels:
-                disturbance = MODELS[model](speed=level, turn_rate=level) if level > 0 else None
-                result = evaluate(
-                    GoalStabilizer(),
-                    scenario=scenario,
-                    episodes=episodes,
-                    seed=episode_seed(seed),
-                    supervised=True,
-                    **supervisor_options(trigger),
-                    disturbance=disturbance,
-                    max_episode_steps=SETTLE_STEPS,
-                    env_kwargs={"goal_tolerance": 1e-6},
-                )
-                points.append(SweepPoint(model, trigger, float(level), result.summary))
+    grid = [(model, trigger, level) for model in models for trigger in triggers for level in levels]
+    with tqdm(grid, unit="point", disable=not progress, desc="robustness") as bar:
+        for model, trigger, level in bar:
+            disturbance = MODELS[model](speed=level, turn_rate=level) if level > 0 else None
+            result = evaluate(
+                GoalStabilizer(),
+                scenario=scenario,
+                episodes=episodes,
+                seed=episode_seed(seed),
+                supervised=True,
+                **supervisor_options(trigger),
+                disturbance=disturbance,
+                max_episode_steps=SETTLE_STEPS,
+                env_kwargs={"goal_tolerance": 1e-6},
+            )
+            points.append(SweepPoint(model, trigger, float(level), result.summary))
     return points
 
 

@@ -1,6 +1,7 @@
 """Liveness from the hysteresis band: does every supervised run reach the goal, and how late?
 
-``python -m benchmarks.liveness [--dt DT ...] [--bound D ...] [--seconds T] [--out FILE]``
+``python -m benchmarks.liveness [--dt DT ...] [--bound D ...] [--models MODEL ...] [--seconds T]
+[--out FILE] [--no-progress]``
 
 runs the paper's go-to-goal controller from 576 starts in the hysteresis band of the paper
 scenario (on ρ + 1 nm, inside the band, on R and on R + 1 nm; 24 bearings, 6 headings), under the
@@ -9,13 +10,14 @@ constant bias of each bound ``D``, and prints, per row, how many runs reached th
 latest time one did, and the final distances to the goal. The controller alone crosses the
 obstacle (it violates), but its final distances are Theorem 1's neighbourhood that the supervised
 runs are held to. :func:`band_starts` and :func:`measure` are what ``tests/wrappers/test_liveness.py``
-runs too.
+runs too; :func:`measure_rows` runs the table's rows.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -23,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["BAND", "LivenessRow", "band_starts", "main", "measure", "run"]
+__all__ = ["BAND", "LivenessRow", "band_starts", "build_parser", "main", "measure", "measure_rows", "run"]
 
 BAND = (0.5, 0.55, (0.5, 0.5))
 """ρ, R and the centre of the paper scenario's obstacle."""
@@ -140,6 +142,40 @@ def measure(
     )
 
 
+def measure_rows(
+    dts: Sequence[float],
+    models: Sequence[str],
+    bounds: Sequence[float],
+    *,
+    seconds: float = 60.0,
+    starts: Any = None,
+    progress: bool = False,
+) -> list[LivenessRow]:
+    """:func:`measure` for every control period, model and bound, supervised then alone.
+
+    :param dts: the control periods [s].
+    :param models: the disturbance models (``"none"``, ``"uniform"``, ``"bias"``).
+    :param bounds: the bounds ``D``.
+    :param seconds: the time limit [s].
+    :param starts: the starts (default :func:`band_starts`).
+    :param progress: show a progress bar over the rows (tqdm, as SB3's), on stderr.
+    """
+    from tqdm.auto import tqdm
+
+    grid = [
+        (dt, model, bound, supervised)
+        for dt in dts
+        for model in models
+        for bound in bounds
+        for supervised in (True, False)
+    ]
+    with tqdm(grid, unit="row", disable=not progress, desc="liveness") as bar:
+        return [
+            measure(dt, model, bound, supervised=supervised, seconds=seconds, starts=starts)
+            for dt, model, bound, supervised in bar
+        ]
+
+
 def markdown(rows: Sequence[LivenessRow]) -> str:
     """The rows as a markdown table."""
     lines = [
@@ -156,36 +192,70 @@ def markdown(rows: Sequence[LivenessRow]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> list[LivenessRow]:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m benchmarks.liveness``."""
+    from agents.cli import command_parser, finite_float, positive_float
+
+    parser = command_parser("benchmarks.liveness", __doc__)
+    # Positivity of --dt and --bound is checked in main (finite_float rejects nan and inf).
+    parser.add_argument(
+        "--dt",
+        type=finite_float,
+        nargs="+",
+        default=[0.2, 0.05],
+        metavar="DT",
+        help="control periods [s], positive",
     )
-    parser.add_argument("--dt", type=float, nargs="+", default=[0.2, 0.05])
-    parser.add_argument("--bound", type=float, nargs="+", default=[0.25, 0.5])
-    parser.add_argument("--models", nargs="+", choices=["uniform", "bias"], default=["uniform", "bias"])
-    parser.add_argument("--seconds", type=float, default=60.0, help="time limit of a run [s]")
-    parser.add_argument("--out", type=Path, default=None, help="write the rows as JSON here")
+    parser.add_argument(
+        "--bound",
+        type=finite_float,
+        nargs="+",
+        default=[0.25, 0.5],
+        metavar="D",
+        help="disturbance bounds D, positive: |d_v| <= D m/s, |d_ω| <= D rad/s",
+    )
+    parser.add_argument(
+        "--models",
+        nargs="+",
+        choices=["uniform", "bias"],
+        default=["uniform", "bias"],
+        metavar="MODEL",
+        help="disturbance models: uniform (a fresh draw every step), bias (constant, of full magnitude)",
+    )
+    parser.add_argument(
+        "--seconds", type=positive_float, default=60.0, metavar="T", help="time limit of a run [s]"
+    )
+    parser.add_argument("--out", type=Path, default=None, metavar="FILE", help="write the rows as JSON here")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> list[LivenessRow]:
+    start = time.perf_counter()
+    parser = build_parser()
     args = parser.parse_args(argv)
     for name in ("dt", "bound"):
         for value in getattr(args, name):
             if not (math.isfinite(value) and value > 0.0):
                 parser.error(f"--{name} must be positive and finite, got {value}")
-    if not (math.isfinite(args.seconds) and args.seconds > 0.0):
-        parser.error(f"--seconds must be positive and finite, got {args.seconds}")
-    rows = []
-    for dt in args.dt:
-        for model in args.models:
-            for bound in args.bound:
-                for supervised in (True, False):
-                    rows.append(measure(dt, model, bound, supervised=supervised, seconds=args.seconds))
-    print(markdown(rows))
-    if args.out is not None:
-        from benchmarks.output import strict_json, write_text_atomically
+    from agents.output import strict_json, write_text_atomically
+    from benchmarks.reports import output_file
 
-        write_text_atomically(args.out, strict_json([asdict(r) for r in rows]))
+    # --out checked and locked first: a bad or busy one fails now, before the runs.
+    with output_file(parser, args.out):
+        rows = measure_rows(
+            args.dt, args.models, args.bound, seconds=args.seconds, progress=not args.no_progress
+        )
+        print(markdown(rows))
+        if args.out is not None:
+            write_text_atomically(args.out, strict_json([asdict(r) for r in rows]))
+    if args.out is not None:
         print(f"wrote {args.out}")
+    print(f"(wall time {time.perf_counter() - start:.0f} s)")
     return rows
 
 
 if __name__ == "__main__":
-    main()
+    from agents.output import exit_on_interrupt
+
+    exit_on_interrupt(main)

@@ -17,8 +17,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from agents.output import write_atomically
 from benchmarks.cells import POLICIES, SHIELDS, CellResult, Contrast
-from benchmarks.output import write_atomically
+from benchmarks.reports import import_uninterrupted
 from multigoal_env import SCENARIO_NAMES, Scenario
 
 if TYPE_CHECKING:
@@ -47,19 +48,20 @@ SHIELD_COLOURS = {
     "robust": "#2ca02c",
     "cbf": "#9467bd",
 }
-MODE_COLOURS = {1: "#1f5fbf", 2: "#e8701a"}
-"""The supervisor's modes: 1 (the nominal policy) blue, 2 (the safe controller) orange."""
+MODE_COLOURS = {1: "#6fa8dc", 2: "#5b1a5b"}
+"""The supervisor's modes: 1 (the nominal policy) light blue, 2 (the safe controller) dark purple:
+apart from the red safety disk and the orange release circle, and from each other in grey scale
+(luminance about 0.63 against 0.16)."""
+MODE_WIDTHS = {1: 0.9, 2: 1.6}
+"""Line widths of the modes: the safe controller's segments drawn thicker too."""
 
 
 @cache
 def pyplot() -> Any:
-    """``matplotlib.pyplot``, on the ``Agg`` backend (set here, at the first call, and only here)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    """``matplotlib.pyplot``, on the ``Agg`` backend (set here, at the first call, and only here),
+    imported whole even if Ctrl-C comes meanwhile (:func:`benchmarks.reports.import_uninterrupted`)."""
+    import_uninterrupted("matplotlib").use("Agg")
+    return import_uninterrupted("matplotlib.pyplot")
 
 
 def save(fig: Any, path: Path) -> Path:
@@ -73,52 +75,61 @@ def save(fig: Any, path: Path) -> Path:
     return out
 
 
-def plot_failure_rates(path: Path, results: Sequence[CellResult], *, disturbance: float = 0.0) -> Path:
-    """Failure rate by policy, without and with the supervisor (Wilson 95 % bars), per scenario.
+def _levels(results: Sequence[CellResult], disturbances: Sequence[float] | None) -> list[float]:
+    present = sorted({r.cell.disturbance for r in results})
+    return present if disturbances is None else [d for d in present if d in set(disturbances)]
+
+
+def plot_failure_rates(
+    path: Path, results: Sequence[CellResult], *, disturbances: Sequence[float] | None = None
+) -> Path:
+    """Failure rate by policy and shield (Wilson 95 % bars): one panel per scenario (columns) and
+    disturbance level (rows), every bar labelled with its value (so that a zero is seen).
 
     :param path: the file to write.
     :param results: the cells' results.
-    :param disturbance: the disturbance bound of the cells drawn.
+    :param disturbances: the levels drawn; None for every level in ``results``.
     """
     plt = pyplot()
 
-    chosen = [r for r in results if r.cell.disturbance == disturbance]
-    scenarios = [s for s in SCENARIO_NAMES if any(r.cell.scenario == s for r in chosen)]
-    policies = [p for p in POLICIES if any(r.cell.policy == p for r in chosen)]
-    fig, axes = plt.subplots(1, len(scenarios), figsize=(6 * len(scenarios), 4.2), squeeze=False)
+    levels = _levels(results, disturbances)
+    scenarios = [s for s in SCENARIO_NAMES if any(r.cell.scenario == s for r in results)]
+    policies = [p for p in POLICIES if any(r.cell.policy == p for r in results)]
+    fig, axes = plt.subplots(
+        len(levels), len(scenarios), figsize=(6.5 * len(scenarios), 4.2 * len(levels)), squeeze=False
+    )
     width = 0.8 / len(SHIELDS)
-    for ax, scenario in zip(axes[0], scenarios):
-        for j, shield in enumerate(SHIELDS):
-            xs, values, errors = [], [], [[], []]
-            for i, policy in enumerate(policies):
-                match = [
-                    r
-                    for r in chosen
-                    if (r.cell.scenario, r.cell.policy, r.cell.shield) == (scenario, policy, shield)
-                ]
-                if not match:
+    for row, level in enumerate(levels):
+        for ax, scenario in zip(axes[row], scenarios):
+            for j, shield in enumerate(SHIELDS):
+                xs, values, errors = [], [], [[], []]
+                for i, policy in enumerate(policies):
+                    match = [
+                        r
+                        for r in results
+                        if (r.cell.scenario, r.cell.policy, r.cell.shield, r.cell.disturbance)
+                        == (scenario, policy, shield, level)
+                    ]
+                    if not match:
+                        continue
+                    rate = match[0].summary.failure
+                    low, high = rate.interval
+                    xs.append(i + (j - (len(SHIELDS) - 1) / 2) * width)
+                    values.append(rate.value)
+                    errors[0].append(rate.value - low)
+                    errors[1].append(high - rate.value)
+                if not xs:
                     continue
-                rate = match[0].summary.failure
-                low, high = rate.interval
-                xs.append(i + (j - (len(SHIELDS) - 1) / 2) * width)
-                values.append(rate.value)
-                errors[0].append(rate.value - low)
-                errors[1].append(high - rate.value)
-            ax.bar(
-                xs,
-                values,
-                width,
-                yerr=errors,
-                capsize=3,
-                label=shield,
-                color=SHIELD_COLOURS[shield],
-            )
-        ax.set_xticks(range(len(policies)), policies, rotation=15)
-        ax.set_ylim(0, 1.05)
-        ax.set_ylabel("failure rate (episodes with a violation)")
-        ax.set_title(f"{scenario}, D = {disturbance:g}")
-        ax.legend(title="shield")
-        ax.grid(axis="y", alpha=0.3)
+                bars = ax.bar(
+                    xs, values, width, yerr=errors, capsize=2, label=shield, color=SHIELD_COLOURS[shield]
+                )
+                ax.bar_label(bars, labels=[f"{v:.2f}" for v in values], fontsize=5, padding=1, rotation=90)
+            ax.set_xticks(range(len(policies)), policies, rotation=15)
+            ax.set_ylim(0, 1.15)
+            ax.set_ylabel("failure rate (episodes with a violation)")
+            ax.set_title(f"{scenario}, D = {level:g}")
+            ax.legend(title="shield", fontsize=7, ncols=len(SHIELDS), loc="upper left")
+            ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     return save(fig, path)
 
@@ -164,7 +175,8 @@ def plot_trajectories(path: Path, results: Sequence[CellResult], *, disturbance:
                 for xy, modes in zip(result.paths, result.modes):
                     segments = np.stack([xy[:-1], xy[1:]], axis=1)
                     colours = [MODE_COLOURS[int(m)] for m in modes]
-                    ax.add_collection(LineCollection(segments, colors=colours, linewidths=0.9))
+                    widths = [MODE_WIDTHS[int(m)] for m in modes]
+                    ax.add_collection(LineCollection(segments, colors=colours, linewidths=widths))
             ax.set_xlim(-1.5, 3.0)
             ax.set_ylim(-1.5, 3.0)
             ax.set_aspect("equal")
@@ -174,53 +186,66 @@ def plot_trajectories(path: Path, results: Sequence[CellResult], *, disturbance:
                 ax.set_title(f"shield: {shield}")
             if j == 0:
                 ax.set_ylabel(policy)
-    fig.suptitle("paper scenario: first episodes of each cell (orange: supervisor overriding)")
+    fig.suptitle(
+        f"paper scenario, D = {disturbance:g}: first episodes of each cell "
+        "(light blue: the policy acts; dark purple, thicker: the shield overrides)"
+    )
     fig.tight_layout()
     return save(fig, path)
 
 
-def plot_clearance(path: Path, results: Sequence[CellResult], *, disturbance: float = 0.0) -> Path:
-    """The distribution of the episodes' minimum clearance, by supervisor setting, per scenario.
+def plot_clearance(
+    path: Path, results: Sequence[CellResult], *, disturbances: Sequence[float] | None = None
+) -> Path:
+    """The distribution of the episodes' minimum clearance, by shield: one panel per scenario
+    (columns) and disturbance level (rows), over the whole range of clearances.
 
     Empirical CDFs over every policy's episodes: the curve's height at 0 (the safety distance)
     is the share of episodes with a violation.
 
     :param path: the file to write.
     :param results: the cells' results.
-    :param disturbance: the disturbance bound of the cells drawn.
+    :param disturbances: the levels drawn; None for every level in ``results``.
     """
     plt = pyplot()
 
-    chosen = [r for r in results if r.cell.disturbance == disturbance]
-    scenarios = [s for s in SCENARIO_NAMES if any(r.cell.scenario == s for r in chosen)]
-    fig, axes = plt.subplots(1, len(scenarios), figsize=(6 * len(scenarios), 4), squeeze=False)
-    for ax, scenario in zip(axes[0], scenarios):
-        lowest = 0.0
-        for shield in SHIELDS:
-            parts = [
-                r.min_clearances for r in chosen if (r.cell.scenario, r.cell.shield) == (scenario, shield)
-            ]
-            if not parts:
-                continue
-            values = np.sort(np.concatenate(parts))
-            lowest = min(lowest, float(values[0]))
-            share = np.arange(1, len(values) + 1) / len(values)
-            ax.step(
-                values,
-                share,
-                where="post",
-                lw=1.6,
-                color=SHIELD_COLOURS[shield],
-                label=f"{shield} ({len(values)} episodes)",
-            )
-        ax.axvline(0.0, color="#c0392b", ls=":", label="safety distance ρ")
-        ax.set_xlim(lowest - 0.02, 0.6)
-        ax.set_ylim(0.0, 1.0)
-        ax.set_xlabel("episode's minimum clearance min |p - c| - ρ [m]")
-        ax.set_ylabel("share of episodes at or below")
-        ax.set_title(f"{scenario}, D = {disturbance:g}, all policies")
-        ax.legend(fontsize=8, loc="lower right")
-        ax.grid(alpha=0.3)
+    levels = _levels(results, disturbances)
+    scenarios = [s for s in SCENARIO_NAMES if any(r.cell.scenario == s for r in results)]
+    fig, axes = plt.subplots(
+        len(levels), len(scenarios), figsize=(6 * len(scenarios), 4 * len(levels)), squeeze=False
+    )
+    for row, level in enumerate(levels):
+        for ax, scenario in zip(axes[row], scenarios):
+            lowest, highest = 0.0, 0.1
+            for shield in SHIELDS:
+                parts = [
+                    r.min_clearances
+                    for r in results
+                    if (r.cell.scenario, r.cell.shield, r.cell.disturbance) == (scenario, shield, level)
+                ]
+                if not parts:
+                    continue
+                values = np.sort(np.concatenate(parts))
+                finite = values[np.isfinite(values)]
+                if len(finite):
+                    lowest, highest = min(lowest, float(finite[0])), max(highest, float(finite[-1]))
+                share = np.arange(1, len(values) + 1) / len(values)
+                ax.step(
+                    values,
+                    share,
+                    where="post",
+                    lw=1.6,
+                    color=SHIELD_COLOURS[shield],
+                    label=f"{shield} ({len(values)} episode{'' if len(values) == 1 else 's'})",
+                )
+            ax.axvline(0.0, color="#c0392b", ls=":", label="safety distance ρ")
+            ax.set_xlim(lowest - 0.02, highest + 0.02)
+            ax.set_ylim(0.0, 1.0)
+            ax.set_xlabel("episode's minimum clearance min |p - c| - ρ [m]")
+            ax.set_ylabel("share of episodes at or below")
+            ax.set_title(f"{scenario}, D = {level:g}, all policies")
+            ax.legend(fontsize=8, loc="lower right")
+            ax.grid(alpha=0.3)
     fig.tight_layout()
     return save(fig, path)
 
@@ -351,7 +376,7 @@ def write_paper_figures(
         left,
         scenario,
         supervised,
-        f"supervised ({trigger} trigger): mode 1 blue, mode 2 orange",
+        f"supervised ({trigger} trigger): mode 1 light blue, mode 2 dark purple",
     )
     plot_phase_curves(right, scenario, bare, "go-to-goal controller alone")
     paths = [save(fig, out / "phase_curves.png")]
@@ -379,7 +404,7 @@ def plot_contrast(path: Path, contrast: Contrast) -> Path:
         segments = np.stack([xy[:-1], xy[1:]], axis=1)
         if trajectory is contrast.cbf:
             colours: Any = SHIELD_COLOURS["cbf"]
-        else:  # blue: the policy acts; orange: the safe controller
+        else:  # light blue: the policy acts; dark purple: the safe controller
             colours = [MODE_COLOURS[int(m)] for m in trajectory.mode]
         ax.add_collection(LineCollection(segments, colors=colours, linewidths=1.4))
         ax.plot(*xy[0], "o", color="black", ms=5)

@@ -1,20 +1,55 @@
-"""The safety benchmark's results as text: the markdown table, ``results.csv`` and ``results.json``."""
+"""The safety benchmark's results as text: the markdown table, ``results.csv`` and ``results.json``;
+and how every benchmark command writes its outputs.
+
+:func:`output_set` (a directory of results, ``--out DIR``) and :func:`output_file` (one file,
+``--out FILE``) are entered before a command's run starts: an ``--out`` that cannot be written, or
+that another run is writing, is then the parser's error (exit status 2) before any work. A
+directory's files are written into the staging directory :func:`output_set` gives, and appear
+together, with their ``MANIFEST.json``, when the block ends (:class:`agents.output.OutputSet`).
+The heavy modules imported during a run (torch, matplotlib) are imported with
+:func:`import_uninterrupted`, so that a Ctrl-C there is the clean interrupt the commands handle.
+"""
 
 from __future__ import annotations
 
+import argparse
+import contextlib
 import csv
+import importlib
 import io
 import math
 import platform
-from collections.abc import Sequence
+import shlex
+import signal
+import sys
+import threading
+from collections.abc import Collection, Iterator, Sequence
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 from agents.metrics import Summary
+from agents.output import (
+    OutputError,
+    OutputLock,
+    OutputSet,
+    check_writable,
+    strict_json,
+    write_text_atomically,
+)
 from benchmarks.cells import CellResult, episode_seed
-from benchmarks.output import strict_json, write_text_atomically
 
-__all__ = ["COLUMNS", "markdown_table", "versions", "write_csv", "write_json"]
+__all__ = [
+    "COLUMNS",
+    "command_line",
+    "import_uninterrupted",
+    "markdown_table",
+    "output_file",
+    "output_set",
+    "versions",
+    "write_csv",
+    "write_json",
+]
 
 COLUMNS = (
     ("success", "success [95% CI]"),
@@ -108,3 +143,90 @@ def write_json(path: Path, results: Sequence[CellResult], config: dict[str, Any]
         "cells": [r.row() for r in _sorted(results)],
     }
     return write_text_atomically(path, strict_json(payload))
+
+
+def command_line(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> str:
+    """How the command was run, as a shell line: the parser's ``python -m module`` and the
+    arguments (``argv``, or the process's when None), recorded in the output set's manifest."""
+    arguments = sys.argv[1:] if argv is None else list(argv)
+    return shlex.join([*parser.prog.split(), *arguments])
+
+
+@contextlib.contextmanager
+def output_set(
+    parser: argparse.ArgumentParser,
+    out: Path,
+    argv: Sequence[str] | None,
+    *,
+    known_names: Collection[str],
+) -> Iterator[Path]:
+    """The staging directory of the output set ``out``: enter it before the run, write every file
+    into it; the set is published when the block ends without an error (on an error or an
+    interrupt the previous set is left as it was).
+
+    :param parser: the command's parser: a bad ``--out``, or another run writing it, is its error.
+    :param out: the output directory (``--out``).
+    :param argv: the command's arguments (None: the process's), for the manifest.
+    :param known_names: the names of the files the command writes: a directory holding only
+        such files (a set from before manifests) may be replaced.
+    """
+    entered = False
+    try:
+        with OutputSet(out, command=command_line(parser, argv), known_names=known_names) as staging:
+            entered = True
+            yield staging
+    except OutputError as error:
+        if entered:
+            raise
+        parser.error(str(error))
+
+
+@contextlib.contextmanager
+def output_file(parser: argparse.ArgumentParser, out: Path | None) -> Iterator[None]:
+    """Around a run whose result goes to the one file ``out`` (None: no file): check first that it
+    can be written and take its lock (:class:`agents.output.OutputLock`), so that a bad ``--out``
+    or a second run on it is the parser's error before the run. The file itself is still written
+    whole or not at all (:func:`agents.output.write_text_atomically`).
+
+    :param parser: the command's parser.
+    :param out: the output file (``--out``), or None.
+    """
+    if out is None:
+        yield
+        return
+    entered = False
+    try:
+        if out.is_dir():
+            raise OutputError(f"Expected `--out` to be a file, actually a directory: {out}")
+        check_writable(out)
+        with OutputLock(out):
+            entered = True
+            yield
+    except OutputError as error:
+        if entered:
+            raise
+        parser.error(str(error))
+
+
+def import_uninterrupted(name: str) -> ModuleType:
+    """``importlib.import_module(name)``, with SIGINT only noted during the import and raised after
+    it: a ``KeyboardInterrupt`` raised inside a module's initialisation can abort the process
+    (torch's pybind11 extension calls ``std::terminate``: SIGABRT, with no clean-up) or come out as
+    another error (in a class's ``__set_name__``, as in matplotlib's, a ``RuntimeError``), instead
+    of the interrupt that the output set and :func:`agents.output.exit_on_interrupt` handle.
+
+    :param name: the module.
+    """
+    if name in sys.modules:
+        return sys.modules[name]
+    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGINT) is None:
+        return importlib.import_module(name)  # (None: a handler not set from Python, kept)
+    noted: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: noted.append(signum))
+    try:
+        module = importlib.import_module(name)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if noted:
+        signal.raise_signal(signal.SIGINT)  # handled now, as it would have been
+    return module

@@ -1,6 +1,7 @@
 """Robustness to input disturbances: where the supervisor's shield stops holding (Theorem 1).
 
-``python -m benchmarks.robustness [--levels D ...] [--episodes N] [--scenario S] [--out DIR]``
+``python -m benchmarks.robustness [--levels D ...] [--episodes N] [--scenario S] [--seed SEED]
+[--out DIR] [--no-progress]``
 
 sweeps the disturbance bound ``D`` (``|d_v| <= D`` m/s and ``|d_ω| <= D`` rad/s) for the paper's
 method, the go-to-goal controller under the supervisor, with both triggers and two disturbance
@@ -15,34 +16,82 @@ sweep is :func:`benchmarks.disturbance_sweep.sweep`; the plot, :func:`benchmarks
 from __future__ import annotations
 
 import argparse
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from agents.cli import command_parser, non_negative_float, non_negative_int, positive_int
+from agents.output import exit_on_interrupt, strict_json, write_text_atomically
 from benchmarks.disturbance_sweep import DEFAULT_LEVELS, SweepPoint, sweep, where_the_shield_breaks
-from benchmarks.output import strict_json, write_text_atomically
 from benchmarks.plots import plot_sweep
+from benchmarks.reports import output_set
 
-__all__ = ["main"]
+__all__ = ["OUTPUT_NAMES", "build_parser", "main"]
+
+OUTPUT_NAMES = ("robustness.png", "robustness.json")
+"""The files the command writes to ``--out`` (besides its ``MANIFEST.json``)."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m benchmarks.robustness``."""
+    parser = command_parser("benchmarks.robustness", __doc__)
+    parser.add_argument(
+        "--levels",
+        type=non_negative_float,
+        nargs="+",
+        default=list(DEFAULT_LEVELS),
+        metavar="D",
+        help="disturbance bounds D swept: |d_v| <= D m/s, |d_ω| <= D rad/s",
+    )
+    parser.add_argument(
+        "--episodes",
+        type=positive_int,
+        default=200,
+        metavar="N",
+        help="episodes per point (model, shield, D)",
+    )
+    parser.add_argument("--scenario", choices=("paper", "clutter"), default="paper", help="the scenario")
+    parser.add_argument(
+        "--seed",
+        type=non_negative_int,
+        default=0,
+        metavar="SEED",
+        help="the benchmark's seed of the episodes",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/robustness"),
+        metavar="DIR",
+        help="directory of robustness.png and robustness.json",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
 
 
 def main(argv: Sequence[str] | None = None) -> list[SweepPoint]:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--levels", type=float, nargs="+", default=list(DEFAULT_LEVELS))
-    parser.add_argument("--episodes", type=int, default=200)
-    parser.add_argument("--scenario", choices=("paper", "clutter"), default="paper")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("results/robustness"))
+    start = time.perf_counter()
+    parser = build_parser()
     args = parser.parse_args(argv)
-    if args.episodes < 1:
-        parser.error(f"--episodes must be positive, got {args.episodes}")
-    if any(level < 0 for level in args.levels):
-        parser.error(f"--levels must be non-negative, got {args.levels}")
+    # The output set first: a bad or busy --out fails now, before the sweep.
+    with output_set(parser, args.out, argv, known_names=OUTPUT_NAMES) as staging:
+        points = _run(args, staging)
+    print("wrote " + ", ".join(str(args.out / name) for name in OUTPUT_NAMES))
+    print(f"(wall time {time.perf_counter() - start:.0f} s)")
+    return points
 
-    points = sweep(args.levels, scenario=args.scenario, episodes=args.episodes, seed=args.seed)
+
+def _run(args: argparse.Namespace, staging: Path) -> list[SweepPoint]:
+    """The sweep, its table and conclusions printed, and its files written into ``staging``."""
+    points = sweep(
+        args.levels,
+        scenario=args.scenario,
+        episodes=args.episodes,
+        seed=args.seed,
+        progress=not args.no_progress,
+    )
     header = (
-        "model",
+        "disturbance",
         "trigger",
         "D",
         "failure [95% CI]",
@@ -73,14 +122,12 @@ def main(argv: Sequence[str] | None = None) -> list[SweepPoint]:
         below = [d for d in args.levels if d < level]
         held = f"; none at D = {max(below):g}" if below else ""
         print(f"{model}, {trigger}: first violations at D = {level:g}{held}")
-    record = {"config": {**vars(args), "out": str(args.out)}, "points": [p.row() for p in points]}
-    written = [
-        plot_sweep(args.out / "robustness.png", points, scenario=args.scenario),
-        write_text_atomically(args.out / "robustness.json", strict_json(record)),
-    ]
-    print("wrote " + ", ".join(str(p) for p in written))
+    config = {k: v for k, v in vars(args).items() if k != "no_progress"}  # the run's, not its display
+    record = {"config": {**config, "out": str(args.out)}, "points": [p.row() for p in points]}
+    plot_sweep(staging / "robustness.png", points, scenario=args.scenario)
+    write_text_atomically(staging / "robustness.json", strict_json(record))
     return points
 
 
 if __name__ == "__main__":
-    main()
+    exit_on_interrupt(main)

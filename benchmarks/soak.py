@@ -19,10 +19,12 @@ from collections.abc import Sequence
 import numpy as np
 
 from agents import AdversarialPolicy
+from agents.cli import command_parser, positive_int
+from agents.output import exit_on_interrupt
 from multigoal_env import MultigoalUnicycleVectorEnv
 from wrappers import VectorSupervisorWrapper
 
-__all__ = ["main", "soak"]
+__all__ = ["build_parser", "main", "soak"]
 
 
 def soak(robots: int, steps: int, *, scenario: str = "clutter", marks: int = 10) -> dict[str, object]:
@@ -66,16 +68,19 @@ def soak(robots: int, steps: int, *, scenario: str = "clutter", marks: int = 10)
     }
 
 
-def main(argv: Sequence[str] | None = None) -> dict[str, object]:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m benchmarks.soak``."""
+    parser = command_parser("benchmarks.soak", __doc__)
+    parser.add_argument(
+        "--robots", type=positive_int, default=1024, metavar="N", help="robots stepped side by side"
     )
-    parser.add_argument("--robots", type=int, default=1024)
-    parser.add_argument("--steps", type=int, default=1000)
-    parser.add_argument("--scenario", choices=("paper", "clutter"), default="clutter")
-    args = parser.parse_args(argv)
-    if args.robots < 1 or args.steps < 1:
-        parser.error("--robots and --steps must be positive")
+    parser.add_argument("--steps", type=positive_int, default=1000, metavar="K", help="steps of the batch")
+    parser.add_argument("--scenario", choices=("paper", "clutter"), default="clutter", help="the scenario")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> dict[str, object]:
+    args = build_parser().parse_args(argv)
     result = soak(args.robots, args.steps, scenario=args.scenario)
     memory = [m / 2**20 for m in result["memory"]]  # type: ignore[union-attr]
     print(
@@ -88,4 +93,4 @@ def main(argv: Sequence[str] | None = None) -> dict[str, object]:
 
 
 if __name__ == "__main__":
-    main()
+    exit_on_interrupt(main)

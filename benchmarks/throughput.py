@@ -1,6 +1,7 @@
 """Steps per second: the single environment, the shields, and the native vector environment.
 
-``python -m benchmarks.throughput [--rounds 5] [--quick] [--out results/throughput.json]``
+``python -m benchmarks.throughput [--rounds 5] [--quick] [--out results/throughput.json]
+[--no-progress]``
 
 prints, from one run, the steps per second of Gymnasium's ``Pendulum-v1`` (the reference: a
 classic-control environment), ``MultigoalUnicycle-v0`` alone, under ``SupervisorWrapper`` and
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import platform
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -22,12 +24,14 @@ import gymnasium as gym
 import numpy as np
 
 import multigoal_env  # noqa: F401  (registers the ids)
+from agents.cli import command_parser, positive_int
+from agents.output import exit_on_interrupt, strict_json, write_text_atomically
 from benchmarks.cells import CBF_SETTINGS
-from benchmarks.output import strict_json, write_text_atomically
+from benchmarks.reports import output_file
 from benchmarks.timing import Case, Measurement, measure, peak_memory
 from wrappers import CBFSafetyFilter, SupervisorWrapper, VectorCBFSafetyFilter, VectorSupervisorWrapper
 
-__all__ = ["TARGETS", "cases", "main", "ratios"]
+__all__ = ["TARGETS", "build_parser", "cases", "main", "ratios"]
 
 ENV_ID = "MultigoalUnicycle-v0"
 
@@ -139,19 +143,43 @@ def _format_table(measurements: list[Measurement]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m benchmarks.throughput``."""
+    parser = command_parser("benchmarks.throughput", __doc__)
+    parser.add_argument(
+        "--rounds",
+        type=positive_int,
+        default=5,
+        metavar="N",
+        help="interleaved rounds; each case scores its best",
     )
-    parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds; each case scores its best")
     parser.add_argument("--quick", action="store_true", help="a tenth of the steps (a smoke run)")
-    parser.add_argument("--out", type=Path, default=None, help="also write the results as JSON here")
-    args = parser.parse_args(argv)
-    if args.rounds < 1:
-        parser.error(f"--rounds must be positive, got {args.rounds}")
+    parser.add_argument(
+        "--out", type=Path, default=None, metavar="FILE", help="also write the results as JSON here"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
 
+
+def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
+    start = time.perf_counter()
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    # --out checked and locked first: a bad or busy one fails now, before the measurements.
+    with output_file(parser, args.out):
+        result = _measure(args)
+        if args.out is not None:
+            write_text_atomically(args.out, strict_json(result))
+    if args.out is not None:
+        print(f"wrote {args.out}")
+    print(f"(wall time {time.perf_counter() - start:.0f} s)")
+    return result
+
+
+def _measure(args: argparse.Namespace) -> dict[str, Any]:
+    """The measurements, their tables printed."""
     table = cases(scale=0.1 if args.quick else 1.0)
-    measurements = measure(table, rounds=args.rounds)
+    measurements = measure(table, rounds=args.rounds, progress=not args.no_progress)
     by_name = {m.name: m for m in measurements}
     found = ratios(by_name)
     largest = table[-1]
@@ -189,11 +217,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "peak_memory_bytes": peak,
         "rounds": args.rounds,
     }
-    if args.out is not None:
-        write_text_atomically(args.out, strict_json(result))
-        print(f"wrote {args.out}")
     return result
 
 
 if __name__ == "__main__":
-    main()
+    exit_on_interrupt(main)

@@ -78,22 +78,30 @@ class _Runner:
         return (time.perf_counter() - start) / steps
 
 
-def measure(cases: list[Case], *, rounds: int = 5, seed: int = 0, warmup: int = 20) -> list[Measurement]:
+def measure(
+    cases: list[Case], *, rounds: int = 5, seed: int = 0, warmup: int = 20, progress: bool = False
+) -> list[Measurement]:
     """Time every case over ``rounds`` interleaved rounds.
 
     :param cases: the environments to time.
     :param rounds: the rounds; each case is scored by its best.
     :param seed: the seed of the resets and of the random actions.
     :param warmup: untimed steps of every case before the first round.
+    :param progress: show a progress bar over the rounds' runs (tqdm, as SB3's), on stderr; it is
+        updated between the timed runs, never within one.
     """
+    from tqdm.auto import tqdm
+
     runners = [_Runner(case, seed) for case in cases]
     for runner in runners:
         runner.run(warmup)
     times: list[list[float]] = [[] for _ in runners]
-    for _ in range(rounds):
-        for runner, record in zip(runners, times):
-            gc.collect()
-            record.append(runner.run(runner.case.steps))
+    with tqdm(total=rounds * len(runners), unit="run", disable=not progress, desc="timing") as bar:
+        for _ in range(rounds):
+            for runner, record in zip(runners, times):
+                gc.collect()
+                record.append(runner.run(runner.case.steps))
+                bar.update()
     for runner in runners:
         runner.env.close()
     return [

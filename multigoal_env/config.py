@@ -26,6 +26,12 @@ from multigoal_env.validation import positive
 __all__ = ["ConfiguredEnv", "EnvConfig"]
 
 
+MAX_PER_STEP = 1e6
+"""The largest ``max_speed · dt`` [m] and ``max_turn_rate · dt`` [rad] of one step: beyond it the
+state's coordinates, and the squares the outputs take of them, leave the range of floats within
+a few steps (a step of a thousand kilometres has no meaning for this task anyway)."""
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """The parameters of the environments, validated at construction.
@@ -77,6 +83,14 @@ class EnvConfig:
         object.__setattr__(self, "dt", positive("dt", self.dt))
         # Building the parts validates their parameters, in the order of the keywords.
         _ = self.action_scaling, self.task
+        # Products that must stay finite, checked together (each factor alone is valid).
+        for name in ("max_speed", "max_turn_rate"):
+            per_step = getattr(self, name) * self.dt
+            if not per_step <= MAX_PER_STEP:
+                raise ValueError(
+                    f"Expected `{name}` * `dt` <= {MAX_PER_STEP:g} (the largest input change of one step), "
+                    f"actually: {getattr(self, name)!r} * {self.dt!r} = {per_step:g}"
+                )
         object.__setattr__(self, "n_observed_obstacles", self.observation.n_observed_obstacles)
         object.__setattr__(self, "observation_range", self.observation.observation_range)
         if self.disturbance is not None and not isinstance(self.disturbance, Disturbance):

@@ -112,10 +112,30 @@ class UniformDisturbance(Disturbance):
 
 @dataclass(frozen=True)
 class ConstantBiasDisturbance(Disturbance):
-    """A bias of full magnitude, ``(±speed, ±turn_rate)`` with signs drawn at each reset."""
+    """A bias of full magnitude, ``(±speed, ±turn_rate)``: with signs drawn at each reset, or
+    fixed by ``signs``.
+
+    :param signs: ``(s_v, s_ω)`` with each ``±1`` for a fixed bias ``(s_v speed, s_ω turn_rate)``
+        (nothing is drawn); None draws both signs at each reset.
+    """
+
+    signs: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.signs is not None:
+            if (
+                not isinstance(self.signs, (tuple, list))
+                or len(self.signs) != 2
+                or any(sign not in (1, -1) or isinstance(sign, bool) for sign in self.signs)
+            ):
+                raise ValueError(f"Expected `signs` = (±1, ±1) or None, actually: {self.signs!r}")
+            object.__setattr__(self, "signs", (float(self.signs[0]), float(self.signs[1])))
 
     def start(self, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
         shape = (2,) if n is None else (n, 2)
+        if self.signs is not None:
+            return np.broadcast_to(np.multiply(self.signs, (self.speed, self.turn_rate)), shape).copy()
         signs = np.where(rng.integers(0, 2, size=shape) == 1, 1.0, -1.0)
         return signs * (self.speed, self.turn_rate)
 

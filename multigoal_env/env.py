@@ -57,7 +57,7 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
 
     ## Observation Space
 
-    A ``float32`` ``Box`` of ``8 + 5 K`` entries with finite bounds, ``K = n_observed_obstacles``
+    A ``float32`` ``Box`` of ``8 + 6 K`` entries with finite bounds, ``K = n_observed_obstacles``
     (:mod:`multigoal_env.observation`; ``L = observation_range``):
 
     | index | feature | entry | unit | bounds |
@@ -70,14 +70,15 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
     | 5 | ``goal_left`` | ``g - p`` in the robot's frame: to the left | m | ``±L`` |
     | 6 | ``y1`` | ``y1 = \|p - g\|`` | m | ``[0, 2L]`` |
     | 7 | ``y2`` | ``y2 = 1 / min_i \|p - c_i\|`` | 1/m | ``[0, 1000]`` |
-    | 8 + 5k | ``obstacle_ahead`` | ``c_k - p`` in the robot's frame: ahead | m | ``±L`` |
-    | 9 + 5k | ``obstacle_left`` | ``c_k - p`` in the robot's frame: to the left | m | ``±L`` |
-    | 10 + 5k | ``safety_distance`` | ``ρ_k``, the safety distance | m | ``[0, L]`` |
-    | 11 + 5k | ``release_distance`` | ``R_k``, the release distance | m | ``[0, L]`` |
-    | 12 + 5k | ``clearance`` | ``\|p - c_k\| - ρ_k``, the clearance | m | ``[-L, 2L]`` |
+    | 8 + 6k | ``present`` | 1 for an observed obstacle, 0 for a padding slot |  | ``[0, 1]`` |
+    | 9 + 6k | ``obstacle_ahead`` | ``c_k - p`` in the robot's frame: ahead | m | ``±L`` |
+    | 10 + 6k | ``obstacle_left`` | ``c_k - p`` in the robot's frame: to the left | m | ``±L`` |
+    | 11 + 6k | ``safety_distance`` | ``ρ_k``, the safety distance | m | ``[0, L]`` |
+    | 12 + 6k | ``release_distance`` | ``R_k``, the release distance | m | ``[0, L]`` |
+    | 13 + 6k | ``clearance`` | ``\|p - c_k\| - ρ_k``, the clearance | m | ``[-L, 2L]`` |
 
     Slot ``k`` holds the obstacle of ``k``-th smallest clearance; missing obstacles are padded
-    (zeros, clearance ``2L``). Every entry is clipped to its bounds.
+    (``present = 0``, zeros, clearance ``2L``). Every entry is clipped to its bounds.
     :func:`multigoal_env.decode_observation` turns an observation back into the state and obstacles
     an analytic controller needs.
 
@@ -209,6 +210,9 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
         self._episode_cost = 0.0
         self._trail: list[tuple[float, float]] = []
         self._renderer: Any = None
+        self._frame_outputs: SafetyOutputs | None = None
+        self.render_annotations: dict[str, Any] = {}
+        """More lines for the frames' overlay, by name (a shield writes its ``mode`` here)."""
 
     @property
     def goal_tolerance(self) -> float:
@@ -285,8 +289,9 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
         self._episode_cost = self._outputs.cost
         if self.render_mode is not None:
             self._trail = [(self._x, self._y)]
+            self._frame_outputs = self._outputs
             if self._renderer is not None:
-                self._renderer.frame_view(scenario, self.state)
+                self._renderer.frame_view(scenario, self._trail)
         return self._observe(distances), self._info()
 
     def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
@@ -324,6 +329,7 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
         info["reward_terms"] = terms
         if self.render_mode is not None:
             self._trail.append((x, y))
+            self._frame_outputs = outputs  # the frame shows the step's safety: its whole path
             if self.render_mode == "human":
                 self.render()
         return self._observe(distances), reward, terminated, False, info
@@ -347,8 +353,17 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
             from multigoal_env.rendering import Renderer
 
             self._renderer = Renderer(self.render_mode, fps=self.metadata["render_fps"])
-            self._renderer.frame_view(self.scenario, self.state)
-        return self._renderer.render(self.scenario, self.state, self._trail, self.task.goal_tolerance)
+            self._renderer.frame_view(self.scenario, self._trail)  # made late: the whole path
+        outputs = self._frame_outputs
+        return self._renderer.render(
+            self.scenario,
+            self.state,
+            self._trail,
+            self.task.goal_tolerance,
+            clearance=None if outputs is None else float(outputs.clearance),
+            violation=False if outputs is None else bool(outputs.violation),
+            annotations=self.render_annotations,
+        )
 
     def close(self) -> None:
         if self._renderer is not None:

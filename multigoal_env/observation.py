@@ -3,7 +3,7 @@
 The layout is declared once, as the feature tables :data:`HEAD` (the robot and the goal) and
 :data:`OBSTACLE_SLOT` (one observed obstacle); the space's bounds, the padding of an empty slot,
 both encoders, the decoder's indices and the table below all come from them. For ``K`` observed
-obstacles (``obs_dim = 8 + 5 K``), all ``float32``, with ``L`` the observation range:
+obstacles (``obs_dim = 8 + 6 K``), all ``float32``, with ``L`` the observation range:
 
 =======  ====================  ==================================================  ====  =============
 index    feature               entry                                               unit  bounds
@@ -16,17 +16,20 @@ index    feature               entry                                            
 5        ``goal_left``         ``g - p`` in the robot's frame: to the left         m     ``±L``
 6        ``y1``                ``y1 = |p - g|``                                    m     ``[0, 2L]``
 7        ``y2``                ``y2 = 1 / min_i |p - c_i|``                        1/m   ``[0, 1000]``
-8 + 5k   ``obstacle_ahead``    ``c_k - p`` in the robot's frame: ahead             m     ``±L``
-9 + 5k   ``obstacle_left``     ``c_k - p`` in the robot's frame: to the left       m     ``±L``
-10 + 5k  ``safety_distance``   ``ρ_k``, the safety distance                        m     ``[0, L]``
-11 + 5k  ``release_distance``  ``R_k``, the release distance                       m     ``[0, L]``
-12 + 5k  ``clearance``         ``|p - c_k| - ρ_k``, the clearance                  m     ``[-L, 2L]``
+8 + 6k   ``present``           1 for an observed obstacle, 0 for a padding slot          ``[0, 1]``
+9 + 6k   ``obstacle_ahead``    ``c_k - p`` in the robot's frame: ahead             m     ``±L``
+10 + 6k  ``obstacle_left``     ``c_k - p`` in the robot's frame: to the left       m     ``±L``
+11 + 6k  ``safety_distance``   ``ρ_k``, the safety distance                        m     ``[0, L]``
+12 + 6k  ``release_distance``  ``R_k``, the release distance                       m     ``[0, L]``
+13 + 6k  ``clearance``         ``|p - c_k| - ρ_k``, the clearance                  m     ``[-L, 2L]``
 =======  ====================  ==================================================  ====  =============
 
 Obstacles ``k = 0 .. K-1`` are the ``K`` of smallest clearance, nearest first. With fewer
-obstacles the remaining slots are padding: zeros, with the clearance at its bound ``2L``; a slot
-is padding exactly when its ``ρ`` is 0. Every entry is clipped to its bounds (so beyond ``L`` of
-the goal the position saturates, and the decoded geometry with it).
+obstacles the remaining slots are padding: ``present = 0``, the other entries zeros and the
+clearance at its bound ``2L``. The presence entry tells a learned policy which slots are real
+without it having to infer that from ``ρ = 0`` (the clutter scenario draws 0 to 6 obstacles, so
+padding is in the training distribution); the decoder reads it too. Every entry is clipped to
+its bounds (so beyond ``L`` of the goal the position saturates, and the decoded geometry with it).
 
 :func:`decode` inverts the layout: it returns the state and the observed obstacles in the
 goal-centred frame (the goal at the origin, world axes), which is all that the analytic controllers
@@ -62,9 +65,11 @@ __all__ = [
     "feature_table",
     "make_observation_space",
     "observation_size",
+    "slot_index",
 ]
 
 Y2_MAX = 1000.0
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
 """Bound of the ``y2`` entry [1/m]: it saturates within 1 mm of an obstacle centre."""
 
 
@@ -110,6 +115,7 @@ HEAD: tuple[Feature, ...] = (
 """The features of the robot and the goal, at the start of every observation, in order."""
 
 OBSTACLE_SLOT: tuple[Feature, ...] = (
+    Feature("present", 0.0, 1.0, "", "1 for an observed obstacle, 0 for a padding slot", per_range=False),
     Feature("obstacle_ahead", -1.0, 1.0, "m", "``c_k - p`` in the robot's frame: ahead"),
     Feature("obstacle_left", -1.0, 1.0, "m", "``c_k - p`` in the robot's frame: to the left"),
     Feature("safety_distance", 0.0, 1.0, "m", "``ρ_k``, the safety distance"),
@@ -123,6 +129,13 @@ FEATURES_PER_OBSTACLE = len(OBSTACLE_SLOT)
 
 _HEAD_INDEX = {feature.name: i for i, feature in enumerate(HEAD)}
 _SLOT_INDEX = {feature.name: j for j, feature in enumerate(OBSTACLE_SLOT)}
+
+
+def slot_index(name: str, slot: int = 0) -> int:
+    """Index in the observation of feature ``name`` of :data:`OBSTACLE_SLOT`, in slot ``slot``."""
+    if name not in _SLOT_INDEX:
+        raise ValueError(f"Unknown obstacle-slot feature {name!r}; known features: {', '.join(_SLOT_INDEX)}")
+    return HEAD_SIZE + FEATURES_PER_OBSTACLE * slot + _SLOT_INDEX[name]
 
 
 def observation_size(n_observed: int) -> int:
@@ -145,10 +158,16 @@ class ObservationSpec:
         n = positive_int("n_observed_obstacles", self.n_observed_obstacles)
         object.__setattr__(self, "n_observed_obstacles", n)
         object.__setattr__(self, "observation_range", positive("observation_range", self.observation_range))
+        largest = max(abs(bound) for f in HEAD + OBSTACLE_SLOT for bound in f.bounds(self.observation_range))
+        if not largest <= _FLOAT32_MAX:
+            raise ValueError(
+                f"Expected `observation_range` small enough for float32 bounds (its largest bound, "
+                f"{largest:g}, <= {_FLOAT32_MAX:g}), actually: {self.observation_range!r}"
+            )
 
     @property
     def size(self) -> int:
-        """``obs_dim = 8 + 5 K``."""
+        """``obs_dim = 8 + 6 K``."""
         return observation_size(self.n_observed_obstacles)
 
     @cached_property
@@ -242,13 +261,14 @@ def encode_at(
         clearances = [d - row[2] for d, row in zip(distances, rows)]
         order = sorted(range(len(rows)), key=clearances.__getitem__)[:slots]
     if order:
-        a_lo, a_hi, l_lo, l_hi, r_lo, r_hi, b_lo, b_hi, c_lo, c_hi = spec.slot_limits
+        _, _, a_lo, a_hi, l_lo, l_hi, r_lo, r_hi, b_lo, b_hi, c_lo, c_hi = spec.slot_limits
     for i in order:
         cx, cy, rho, big_r = rows[i]
         dx, dy = cx - x, cy - y
         ahead, left = cos_t * dx + sin_t * dy, cos_t * dy - sin_t * dx
         clearance = distances[i] - rho
         values += (
+            1.0,
             ahead if a_lo <= ahead <= a_hi else (a_lo if ahead < a_lo else a_hi),
             left if l_lo <= left <= l_hi else (l_lo if left < l_lo else l_hi),
             rho if r_lo <= rho <= r_hi else (r_lo if rho < r_lo else r_hi),
@@ -282,38 +302,53 @@ def encode_batch(
     n = len(states)
     slots = spec.n_observed_obstacles
     x, y = states[:, 0], states[:, 1]
-    theta = states[:, 2].astype(np.float32)
-    cos_t, sin_t = np.cos(theta), np.sin(theta)  # float32: SIMD, and the observation's precision
-    # Filled feature by feature (contiguous rows), clipped at the end, handed out as (n, obs_dim).
+    # Filled feature by feature (contiguous rows), each written once into its row where it can be
+    # (``out=``: no temporaries to copy), clipped where a bound can bind, handed out as (n, obs_dim).
     rows = np.empty((spec.size, n), dtype=np.float32)
-    # Differences of positions in double precision, then single: products in the observation's
-    # precision are half the memory traffic.
+    theta = states[:, 2].astype(np.float32)
+    cos_t = np.cos(theta, out=rows[_HEAD_INDEX["cos_heading"]])  # float32: SIMD, the observation's
+    sin_t = np.sin(theta, out=rows[_HEAD_INDEX["sin_heading"]])  # precision
+    # Differences of positions in double precision, rounded once to single: products in the
+    # observation's precision are half the memory traffic.
     goals = layouts.goals
-    to_goal_x = (goals[:, 0] - x).astype(np.float32)
-    to_goal_y = (goals[:, 1] - y).astype(np.float32)
-    np.negative(to_goal_x, out=rows[_HEAD_INDEX["goal_offset_x"]])
-    np.negative(to_goal_y, out=rows[_HEAD_INDEX["goal_offset_y"]])
-    rows[_HEAD_INDEX["cos_heading"]] = cos_t
-    rows[_HEAD_INDEX["sin_heading"]] = sin_t
-    np.add(cos_t * to_goal_x, sin_t * to_goal_y, out=rows[_HEAD_INDEX["goal_ahead"]])
-    np.subtract(cos_t * to_goal_y, sin_t * to_goal_x, out=rows[_HEAD_INDEX["goal_left"]])
+    ox = np.subtract(x, goals[:, 0], out=rows[_HEAD_INDEX["goal_offset_x"]], casting="same_kind")
+    oy = np.subtract(y, goals[:, 1], out=rows[_HEAD_INDEX["goal_offset_y"]], casting="same_kind")
+    # g - p = -(p - g): ahead = -(cos ox + sin oy), left = sin ox - cos oy.
+    ahead = np.multiply(cos_t, ox, out=rows[_HEAD_INDEX["goal_ahead"]])
+    ahead += sin_t * oy
+    np.negative(ahead, out=ahead)
+    left = np.multiply(sin_t, ox, out=rows[_HEAD_INDEX["goal_left"]])
+    left -= cos_t * oy
     rows[_HEAD_INDEX["y1"]] = outputs.y1
     rows[_HEAD_INDEX["y2"]] = outputs.y2
+    low, high = spec.low[:, None], spec.high[:, None]
+    for start, stop in _HEAD_CLIPPED:
+        np.clip(rows[start:stop], low[start:stop], high[start:stop], out=rows[start:stop])
     safety_distances = layouts.safety_distances
-    m = safety_distances.shape[1]
-    k = min(m, slots)
-    padding = np.array(spec.padding, dtype=np.float32)[:, None]
+    k = min(safety_distances.shape[1], slots)
     for slot in range(k, slots):
-        rows[_slot_start(slot) : _slot_start(slot + 1)] = padding
+        _pad(rows, slot, spec)
     if k > 0:
-        _encode_obstacles(rows, x, y, cos_t, sin_t, layouts, distances, k, padding)
-    np.minimum(rows, spec.high[:, None], out=rows)
-    np.maximum(rows, spec.low[:, None], out=rows)
+        _encode_obstacles(rows, x, y, cos_t, sin_t, layouts, distances, k, spec)
     return rows.T
+
+
+_HEAD_CLIPPED = ((0, 2), (4, 8))
+"""The rows of :data:`HEAD` whose bounds can bind (all but ``cos θ`` and ``sin θ``)."""
 
 
 def _slot_start(slot: int) -> int:
     return HEAD_SIZE + FEATURES_PER_OBSTACLE * slot
+
+
+def _pad(rows: np.ndarray, slot: int, spec: ObservationSpec, robots: Any = None) -> None:
+    """Write the padding into ``slot`` (of every robot, or of ``robots``): scalar fills per row."""
+    start = _slot_start(slot)
+    for j, value in enumerate(spec.padding):
+        if robots is None:
+            rows[start + j].fill(value)
+        else:
+            rows[start + j, robots] = value
 
 
 def _encode_obstacles(
@@ -325,19 +360,21 @@ def _encode_obstacles(
     layouts: Any,
     distances: np.ndarray,
     k: int,
-    padding: np.ndarray,
+    spec: ObservationSpec,
 ) -> None:
-    """Fill the first ``k`` obstacle slots of ``rows`` (unclipped): the ``k`` nearest obstacles."""
+    """Fill the first ``k`` obstacle slots of ``rows``, clipped: the ``k`` nearest obstacles."""
     centers, safety_distances = layouts.centers, layouts.safety_distances
     release_distances = layouts.release_distances
     clearance = distances - safety_distances
-    order = None
+    order = index = None
     if safety_distances.shape[1] > 1:  # the k obstacles of smallest clearance (padding sorts last)
         order = np.argsort(clearance, axis=1, kind="stable")[:, :k]
-    index = np.arange(len(x))
-    ahead, left = _SLOT_INDEX["obstacle_ahead"], _SLOT_INDEX["obstacle_left"]
+        index = np.arange(len(x))
+    ahead_at, left_at = _SLOT_INDEX["obstacle_ahead"], _SLOT_INDEX["obstacle_left"]
     rho_at, big_r_at = _SLOT_INDEX["safety_distance"], _SLOT_INDEX["release_distance"]
-    clear_at = _SLOT_INDEX["clearance"]
+    clear_at, present_at = _SLOT_INDEX["clearance"], _SLOT_INDEX["present"]
+    low, high = spec.low[:, None], spec.high[:, None]
+    dx = np.empty(len(x), dtype=np.float32)
     for slot in range(k):
         if order is None:
             c, rho = centers[:, 0], safety_distances[:, 0]
@@ -346,16 +383,23 @@ def _encode_obstacles(
             j = order[:, slot]
             c, rho = centers[index, j], safety_distances[index, j]
             big_r, clear = release_distances[index, j], clearance[index, j]
-        dx, dy = (c[:, 0] - x).astype(np.float32), (c[:, 1] - y).astype(np.float32)
         start = _slot_start(slot)
-        np.add(cos_t * dx, sin_t * dy, out=rows[start + ahead])
-        np.subtract(cos_t * dy, sin_t * dx, out=rows[start + left])
+        # c - p in the robot's frame: ahead = cos dx + sin dy, left = cos dy - sin dx.
+        np.subtract(c[:, 0], x, out=dx, casting="same_kind")
+        left = np.multiply(sin_t, dx, out=rows[start + left_at])
+        ahead = np.multiply(cos_t, dx, out=rows[start + ahead_at])
+        dy = np.subtract(c[:, 1], y, out=dx, casting="same_kind")
+        ahead += sin_t * dy
+        np.subtract(cos_t * dy, left, out=left)
         rows[start + rho_at] = rho
         rows[start + big_r_at] = big_r
         rows[start + clear_at] = clear
+        rows[start + present_at].fill(1.0)
+        block = slice(start + ahead_at, start + FEATURES_PER_OBSTACLE)  # all but the presence
+        np.clip(rows[block], low[block], high[block], out=rows[block])
         empty = rho <= 0.0
         if empty.any():  # fewer obstacles than slots: this slot is padding for those robots
-            rows[start : start + FEATURES_PER_OBSTACLE, empty] = padding
+            _pad(rows, slot, spec, np.flatnonzero(empty))
 
 
 def _format_bound(value: float, per_range: bool) -> str:
@@ -452,11 +496,14 @@ def decode(observation: Any) -> ObservedState:
     centers = np.stack([px[:, None] + c * ahead - s * left, py[:, None] + s * ahead + c * left], axis=-1)
     rho = slots[..., _SLOT_INDEX["safety_distance"]]
     big_r = slots[..., _SLOT_INDEX["release_distance"]]
+    present = slots[..., _SLOT_INDEX["present"]]
+    # A padding slot decodes as ρ = R = 0 (as its entries are), whatever else it holds.
+    rho, big_r = np.where(present > 0.5, rho, 0.0), np.where(present > 0.5, big_r, 0.0)
     states = np.stack([px, py, theta], axis=-1)
     if obs.ndim == 2:
         layout = ObservedLayout((0.0, 0.0), centers, rho, big_r, rows=())
         return ObservedState(states, layout)
-    real = rho[0] > 0.0
+    real = present[0] > 0.5
     rows = tuple(
         (float(cx), float(cy), float(r), float(br))
         for (cx, cy), r, br in zip(centers[0][real], rho[0][real], big_r[0][real])

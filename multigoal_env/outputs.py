@@ -40,6 +40,10 @@ import numpy as np
 
 from multigoal_env.mathops import ops_for
 from multigoal_env.reach import path_clearance, path_clearance_batch
+from multigoal_env.scenario import FAR
+
+_PADDING_ONLY = 0.5 * FAR
+"""A minimum over the obstacles this large comes from padding alone [m]."""
 
 __all__ = [
     "MIN_DISTANCE",
@@ -181,9 +185,16 @@ def in_safe_set(clearance: Any) -> Any:
 
 
 def _minimum_over_obstacles(values: np.ndarray) -> np.ndarray:
-    if values.shape[-1] == 1:  # one obstacle: the column itself, no reduction
-        return values[..., 0]
-    return np.min(values, axis=-1, initial=np.inf)
+    """The minimum over the obstacle axis, ``inf`` for a layout of padding alone.
+
+    Padding obstacles sit at :data:`~multigoal_env.scenario.FAR`, so that they never win a
+    minimum against a real obstacle; a robot whose layout has none at all gets ``inf``, as the
+    single environment's empty minimum does (one reduction to check, the fix only when needed).
+    """
+    minimum = values[..., 0] if values.shape[-1] == 1 else np.min(values, axis=-1, initial=np.inf)
+    if minimum.size and minimum.max() >= _PADDING_ONLY:
+        minimum = np.where(minimum >= _PADDING_ONLY, np.inf, minimum)
+    return minimum
 
 
 # ------------------------------------------------------------------------------------------------

@@ -9,6 +9,7 @@ can set ``SDL_VIDEODRIVER=dummy``).
 from __future__ import annotations
 
 import math
+import os
 from typing import Any
 
 import numpy as np
@@ -24,10 +25,14 @@ _SAFETY_FILL = (240, 200, 195)
 _RELEASE = (230, 150, 60)
 _GOAL = (40, 150, 70)
 _ROBOT = (40, 90, 200)
+_ROBOT_SAFE = (150, 40, 150)  # the robot under the safe controller (mode 2)
 _TRAIL = (120, 150, 220)
+_VIOLATION = (220, 0, 0)
+_TEXT = (30, 30, 30)
 
 
 def _import_pygame() -> Any:
+    os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")  # no banner on stdout
     try:
         import pygame
     except ImportError as error:
@@ -53,12 +58,14 @@ class Renderer:
         self._pygame = _import_pygame()
         self._window: Any = None
         self._clock: Any = None
+        self._font: Any = None
         self._view = (-3.0, -3.0, 6.0)  # x_min, y_min, side [m]
 
-    def frame_view(self, scenario: Scenario, state: np.ndarray) -> None:
-        """Fit the view to the goal, the release disks and the robot at ``state``."""
-        xs = [scenario.goal[0], float(state[0])]
-        ys = [scenario.goal[1], float(state[1])]
+    def frame_view(self, scenario: Scenario, points: Any) -> None:
+        """Fit the view to the goal, the release disks and the robot's ``points`` ``(x, y)``: its
+        start at a reset, its whole path for a renderer made after the episode."""
+        xs = [scenario.goal[0], *(float(p[0]) for p in points)]
+        ys = [scenario.goal[1], *(float(p[1]) for p in points)]
         for cx, cy, _, big_r in scenario.rows:
             xs += (cx - big_r, cx + big_r)
             ys += (cy - big_r, cy + big_r)
@@ -76,9 +83,23 @@ class Renderer:
         return max(1, round(metres * self.size / self._view[2]))
 
     def render(
-        self, scenario: Scenario, state: np.ndarray, trail: list, goal_tolerance: float
+        self,
+        scenario: Scenario,
+        state: np.ndarray,
+        trail: list,
+        goal_tolerance: float,
+        *,
+        clearance: float | None = None,
+        violation: bool = False,
+        annotations: dict[str, Any] | None = None,
     ) -> np.ndarray | None:
-        """Draw one frame: an ``(H, W, 3)`` ``uint8`` array in ``rgb_array`` mode, else None."""
+        """Draw one frame: an ``(H, W, 3)`` ``uint8`` array in ``rgb_array`` mode, else None.
+
+        :param clearance: the step's clearance [m], written in the overlay.
+        :param violation: the step entered a safety disk: a red ring about the robot.
+        :param annotations: more overlay lines (a shield writes its mode here); a ``"mode"`` of 2
+            draws the robot in the safe controller's colour.
+        """
         pygame = self._pygame
         canvas = pygame.Surface((self.size, self.size))
         canvas.fill(_BACKGROUND)
@@ -96,14 +117,25 @@ class Renderer:
         x, y, theta = (float(v) for v in state)
         robot = self._to_screen(x, y)
         radius = 7
-        pygame.draw.circle(canvas, _ROBOT, robot, radius)
+        annotations = annotations or {}
+        colour = _ROBOT_SAFE if annotations.get("mode") == 2 else _ROBOT
+        pygame.draw.circle(canvas, colour, robot, radius)
         tip = (robot[0] + 2 * radius * math.cos(theta), robot[1] - 2 * radius * math.sin(theta))
-        pygame.draw.line(canvas, _ROBOT, robot, tip, 3)
+        pygame.draw.line(canvas, colour, robot, tip, 3)
+        if violation:
+            pygame.draw.circle(canvas, _VIOLATION, robot, 2 * radius, width=3)
+        lines = (
+            []
+            if clearance is None
+            else [f"clearance {clearance:.3f} m" + ("  VIOLATION" if violation else "")]
+        )
+        lines += [f"{key} {value}" for key, value in annotations.items()]
+        if lines:
+            self._write(canvas, lines)
 
         if self.render_mode == "human":
             if self._window is None:
-                pygame.init()
-                pygame.display.init()
+                pygame.display.init()  # only what is drawn: no pygame.init(), which opens audio
                 self._window = pygame.display.set_mode((self.size, self.size))
                 pygame.display.set_caption("MultigoalUnicycle")
                 self._clock = pygame.time.Clock()
@@ -113,6 +145,15 @@ class Renderer:
             self._clock.tick(self.fps)
             return None
         return np.ascontiguousarray(np.transpose(pygame.surfarray.pixels3d(canvas), (1, 0, 2)))
+
+    def _write(self, canvas: Any, lines: list[str]) -> None:
+        """The overlay: ``lines`` at the top left, in pygame's default font."""
+        pygame = self._pygame
+        if self._font is None:
+            pygame.font.init()
+            self._font = pygame.font.Font(None, 20)
+        for k, line in enumerate(lines):
+            canvas.blit(self._font.render(line, True, _TEXT), (8, 6 + 18 * k))
 
     def close(self) -> None:
         """Close the window, if one was opened."""

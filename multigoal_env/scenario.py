@@ -21,6 +21,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from multigoal_env.validation import is_real
+
 __all__ = [
     "FAR",
     "SCENARIO_NAMES",
@@ -39,11 +41,13 @@ __all__ = [
 def _check_finite(name: str, value: Any) -> None:
     values = value if isinstance(value, tuple) else (value,)
     for item in values:
-        if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(item):
+        if not is_real(item) or not math.isfinite(item):
             raise ValueError(f"Expected `{name}` to be finite numbers, actually: {value!r}")
 
 
 def _check_pair(name: str, value: Any) -> tuple[float, float]:
+    if isinstance(value, (list, np.ndarray)) and len(value) == 2:
+        value = tuple(value.tolist() if isinstance(value, np.ndarray) else value)
     if not isinstance(value, tuple) or len(value) != 2:
         raise ValueError(f"Expected `{name}` to be a pair (a, b) of numbers, actually: {value!r}")
     _check_finite(name, value)
@@ -78,6 +82,8 @@ class Obstacle:
         object.__setattr__(self, "center", _check_pair("center", self.center))
         _check_finite("safety_distance", self.safety_distance)
         _check_finite("release_distance", self.release_distance)
+        object.__setattr__(self, "safety_distance", float(self.safety_distance))
+        object.__setattr__(self, "release_distance", float(self.release_distance))
         if self.safety_distance <= 0.0:
             raise ValueError(
                 f"Expected `safety_distance` (rho) to be positive, actually: {self.safety_distance}"
@@ -145,8 +151,12 @@ class Scenario:
     name: str = "custom"
 
     def __post_init__(self) -> None:
+        if isinstance(self.obstacles, list):  # a list is as good a sequence; stored as a tuple
+            object.__setattr__(self, "obstacles", tuple(self.obstacles))
         if not isinstance(self.obstacles, tuple) or not all(isinstance(o, Obstacle) for o in self.obstacles):
-            raise ValueError(f"Expected `obstacles` to be a tuple of Obstacle, actually: {self.obstacles!r}")
+            raise ValueError(
+                f"Expected `obstacles` to be a tuple (or list) of Obstacle, actually: {self.obstacles!r}"
+            )
         object.__setattr__(self, "goal", _check_pair("goal", self.goal))
         if self.start is not None and not isinstance(self.start, StartRegion):
             raise ValueError(f"Expected `start` to be a StartRegion or None, actually: {self.start!r}")
@@ -390,7 +400,8 @@ class ClutterGenerator:
     :class:`Scenario` conditions with room for the robot to pass. Starts are drawn on the annulus
     ``start_radius`` about the goal, every bearing and heading, outside every release disk.
 
-    :param n_obstacles: ``(n_min, n_max)``, inclusive.
+    :param n_obstacles: ``(n_min, n_max)``, inclusive; the default includes 0 and 1, so that a policy
+        trained here has seen the padding of every slot (and the one-obstacle paper layout).
     :param arena_radius: where obstacle centres may lie, about the goal [m].
     :param safety_distance: ``(ρ_min, ρ_max)`` [m].
     :param release_ratio: ``R / ρ``, > 1.
@@ -399,7 +410,7 @@ class ClutterGenerator:
     :param goal: the goal [m].
     """
 
-    n_obstacles: tuple[int, int] = (3, 6)
+    n_obstacles: tuple[int, int] = (0, 6)
     arena_radius: float = 2.25
     safety_distance: tuple[float, float] = (0.2, 0.45)
     release_ratio: float = 1.1

@@ -17,13 +17,25 @@ import agents
 
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("torch", "stable_baselines3", "matplotlib", "pygame")
-HARNESS = ("agents.metrics", "agents.rollout", "agents.recording", "agents.train", "agents.pretrained")
+HARNESS = (
+    "agents.metrics",
+    "agents.rollout",
+    "agents.recording",
+    "agents.train",
+    "agents.pretrained",
+    "agents.callbacks",
+    "agents.lagrangian",
+    "agents.output",
+    "agents.cli",
+)
 """The harness modules of ``agents``; the others are the controllers and light policies."""
 COMMANDS = (
     "agents.train",
     "benchmarks.attack",
     "benchmarks.cbf_sweep",
     "benchmarks.compare",
+    "benchmarks.docs",
+    "benchmarks.episode_gif",
     "benchmarks.liveness",
     "benchmarks.models",
     "benchmarks.paper_figure",

@@ -108,12 +108,14 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
         core = self.core
         core.start(True, base.outputs, 0.0, base.state)
         info.update(core.info(switches=0, overridden=False))
+        base.render_annotations["mode"] = core.mode
         return obs, info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         base = self._base
         core = self.core
         decision = core.decide(action, base.outputs, base.time, base.state)
+        base.render_annotations["mode"] = 2 if decision.overridden else 1  # the step's frame shows it
         obs, reward, terminated, truncated, info = self.env.step(decision.applied)
         info.update(core.step_info(decision))
         return obs, core.penalise(reward, decision.overridden), terminated, truncated, info

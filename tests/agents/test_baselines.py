@@ -36,8 +36,8 @@ def test_skimming_policy_aims_at_the_tangent_just_inside_the_safety_circle():
 
 def test_turn_oscillation_flips_the_turn_rate_every_call_for_a_batch_too():
     policy = TurnOscillationPolicy()
-    first, _ = policy.predict(np.zeros((3, 23)))
-    second, _ = policy.predict(np.zeros((3, 23)))
+    first, _ = policy.predict(np.zeros((3, 26)))
+    second, _ = policy.predict(np.zeros((3, 26)))
     np.testing.assert_array_equal(first[:, 0], 1.0)
     np.testing.assert_array_equal(first[:, 1], -second[:, 1])
     assert set(np.abs(first[:, 1])) == {1.0}

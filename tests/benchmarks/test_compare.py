@@ -17,7 +17,7 @@ from benchmarks.reports import markdown_table
     [
         (
             {"policy": "greedy"},
-            "Unknown policy 'greedy'; known policies: goal, ppo-bare, ppo-supervised, random, adversarial",
+            "Unknown policy 'greedy'; known policies: goal, ppo-bare, ppo-supervised, ppo-lagrangian, random, adversarial",
         ),
         (
             {"shield": "eager"},
@@ -130,7 +130,7 @@ def test_failure_rates_plot_reads_the_results(tmp_path):
 def test_result_files_get_a_normal_files_mode(tmp_path):
     import os
 
-    from benchmarks.output import write_text_atomically
+    from agents.output import write_text_atomically
 
     umask = os.umask(0o022)
     try:
@@ -138,3 +138,28 @@ def test_result_files_get_a_normal_files_mode(tmp_path):
     finally:
         os.umask(umask)
     assert path.stat().st_mode & 0o777 == 0o644
+
+
+def test_the_grid_plots_draw_every_level_and_scenario(tmp_path):
+    from PIL import Image
+
+    from benchmarks.plots import plot_clearance
+
+    results = [
+        run_cell(Cell("goal", s, sc, d), episodes=2, seed=0)
+        for s in ("none", "predictive")
+        for sc in ("paper", "clutter")
+        for d in (0.0, 0.25)
+    ]
+    for plot in (plot_failure_rates, plot_clearance):
+        one = Image.open(plot(tmp_path / "one.png", results, disturbances=[0.0])).size
+        both = Image.open(plot(tmp_path / "both.png", results)).size
+        assert both[0] == one[0] and both[1] > 1.8 * one[1]  # a row per level, a column per scenario
+
+
+def test_plot_disturbance_must_be_one_of_the_levels(capsys):
+    with pytest.raises(SystemExit):
+        compare.main(["--disturbance", "0", "--plot-disturbance", "0.5"])
+    assert (
+        "argument --plot-disturbance: expected one of --disturbance [0.0], got 0.5" in capsys.readouterr().err
+    )

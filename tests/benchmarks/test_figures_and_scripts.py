@@ -45,10 +45,13 @@ def test_soak_stays_finite_and_flat():
 
 
 def test_models_table(capsys):
-    models.main(["--episodes", "4"])
+    models.main(["--episodes", "4", "--no-progress"])
     printed = capsys.readouterr().out
-    assert printed.count("| ppo-") == 4 * 2 + 4
-    assert "python -m agents.train --algo ppo" in printed
+    # Six models × two scenarios × alone and supervised, then the six commands.
+    assert printed.count("| ppo-") == 6 * 2 * 2 + 6
+    assert "| ppo-clutter-bare | clutter | paper | none |" in printed  # generalisation row
+    assert "python -m agents.train --algo ppo-lagrangian" in printed and "nan" not in printed
+    assert printed.rstrip().endswith(" s)")  # the wall time
 
 
 def test_liveness_command_tables_supervised_and_alone(tmp_path, capsys):

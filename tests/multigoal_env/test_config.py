@@ -81,7 +81,7 @@ def test_every_keyword_reaches_the_config_in_both_envs():
         assert env.task == Task(0.1, True, 1.0, 2.0, 3.0, 0.5)
         assert (env.n_observed_obstacles, env.observation_range) == (2, 6.0)
         assert env.scenario_source is NON_DEFAULT["scenario"]
-    assert single.observation_space.shape == vector.single_observation_space.shape == (18,)
+    assert single.observation_space.shape == vector.single_observation_space.shape == (20,)
 
 
 @pytest.mark.parametrize("cls", [MultigoalUnicycleEnv, lambda **kw: MultigoalUnicycleVectorEnv(2, **kw)])
@@ -125,3 +125,32 @@ def test_config_is_frozen_and_normalised():
 def test_every_keyword_is_documented(cls):
     for name in EnvConfig.keywords():
         assert f":param {name}:" in cls.__doc__, name
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        (
+            {"max_speed": 1e308, "dt": 10.0},
+            "Expected `max_speed` * `dt` <= 1e+06 (the largest input change of one step), actually: 1e+308 * 10.0",
+        ),
+        (
+            {"max_turn_rate": 1e308, "dt": 10.0},
+            "Expected `max_turn_rate` * `dt` <= 1e+06 (the largest input change of one step), actually: 1e+308 * 10.0",
+        ),
+        ({"observation_range": 1e39}, "Expected `observation_range` small enough for float32 bounds"),
+    ],
+)
+def test_parameters_are_checked_together_where_their_product_matters(kwargs, message):
+    """Each factor alone is valid; together they would overflow (a -inf state, a NaN reward, a
+    bare "math domain error", infinite observation bounds). Both envs refuse them the same way."""
+    for make in (MultigoalUnicycleEnv, lambda **kw: MultigoalUnicycleVectorEnv(2, **kw)):
+        with pytest.raises(ValueError, match=re.escape(message)):
+            make(**kwargs)
+
+
+def test_the_largest_valid_products_step_finitely():
+    env = MultigoalUnicycleEnv(max_speed=1e5, max_turn_rate=1e5, dt=10.0, observation_range=1e30)
+    env.reset(seed=0)
+    obs, reward, *_ = env.step(np.ones(2, np.float32))
+    assert np.isfinite(obs).all() and np.isfinite(reward)

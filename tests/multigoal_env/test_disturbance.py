@@ -156,3 +156,17 @@ def test_worst_case_without_obstacles_is_no_disturbance():
     model = WorstCaseDisturbance(speed=0.5, turn_rate=3.0)
     context = DisturbanceContext(np.zeros(3), 1.0, 0.0, 0.05, np.zeros((0, 2)), np.zeros(0))
     np.testing.assert_array_equal(model.draw(np.random.default_rng(0), None, context=context), [0.0, 0.0])
+
+
+def test_a_constant_bias_can_have_fixed_signs():
+    from multigoal_env.disturbance import ConstantBiasDisturbance
+
+    bias = ConstantBiasDisturbance(speed=0.25, turn_rate=0.5, signs=(1, -1))
+    rng = np.random.default_rng(0)
+    state = rng.bit_generator.state
+    np.testing.assert_array_equal(bias.start(rng), [0.25, -0.5])
+    np.testing.assert_array_equal(bias.start(rng, 3), [[0.25, -0.5]] * 3)
+    assert rng.bit_generator.state == state  # fixed signs draw nothing
+    for signs in ((1, 0), (1,), (True, 1), "++"):
+        with pytest.raises(ValueError, match=re.escape("Expected `signs` = (±1, ±1) or None, actually:")):
+            ConstantBiasDisturbance(speed=0.25, turn_rate=0.5, signs=signs)

@@ -54,7 +54,7 @@ def test_make_with_module_prefix_needs_no_prior_import():
         "print(obs.shape)\n"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert result.stdout.strip() == "(23,)"
+    assert result.stdout.strip() == "(26,)"
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)

@@ -23,6 +23,7 @@ from multigoal_env.observation import (
     feature_table,
     make_observation_space,
     observation_size,
+    slot_index,
 )
 from multigoal_env.outputs import batch_outputs, distances_at, obstacle_distances, outputs_at
 from multigoal_env.scenario import ClutterGenerator, LayoutBatch, paper_scenario
@@ -47,11 +48,12 @@ def observe_batch(states, layouts, k=3, obs_range=10.0):
 def test_layout_by_hand_on_the_paper_scenario():
     # Robot at (2, 0) facing the goal (θ = π): the goal is 2 m straight ahead.
     obs, out = observe(2.0, 0.0, math.pi, paper_scenario())
-    assert obs.dtype == np.float32 and obs.shape == (observation_size(3),) == (23,)
+    assert obs.dtype == np.float32 and obs.shape == (observation_size(3),) == (26,)
     np.testing.assert_allclose(obs[:8], [2.0, 0.0, -1.0, 0.0, 2.0, 0.0, 2.0, out.y2], atol=1e-6)
     # Obstacle centre (0.5, 0.5): 1.5 m ahead and 0.5 m to the right (negative left).
-    np.testing.assert_allclose(obs[8:13], [1.5, -0.5, 0.5, 0.55, math.hypot(1.5, 0.5) - 0.5], atol=1e-6)
-    np.testing.assert_array_equal(obs[13:], [0, 0, 0, 0, 20.0] * 2)
+    np.testing.assert_allclose(obs[8:14], [1, 1.5, -0.5, 0.5, 0.55, math.hypot(1.5, 0.5) - 0.5], atol=1e-6)
+    # The two empty slots: absent, zeros, clearance at its bound 2L.
+    np.testing.assert_array_equal(obs[14:], [0, 0, 0, 0, 0, 20.0] * 2)
 
 
 @given(x=coords, y=coords, theta=angles, seed=st.integers(0, 1000))
@@ -65,9 +67,15 @@ def test_observation_lies_in_its_space(x, y, theta, seed):
 def test_obstacles_are_ordered_by_clearance(x, y, theta, seed):
     scenario = ClutterGenerator().sample(np.random.default_rng(seed))
     obs, out = observe(x, y, theta, scenario, k=6)
-    clearances = obs[HEAD_SIZE + 4 :: 5][: len(scenario.obstacles)]
+    n = len(scenario.obstacles)
+    present = obs[HEAD_SIZE::FEATURES_PER_OBSTACLE]
+    np.testing.assert_array_equal(present, [1.0] * min(n, 6) + [0.0] * (6 - min(n, 6)))
+    clearances = obs[HEAD_SIZE + 5 :: FEATURES_PER_OBSTACLE][:n]
     assert np.all(np.diff(clearances) >= 0)
-    assert clearances[0] == pytest.approx(out.clearance, abs=1e-5)
+    if n:
+        assert clearances[0] == pytest.approx(out.clearance, abs=1e-5)
+    else:
+        assert out.clearance == math.inf and np.all(obs[HEAD_SIZE + 5 :: FEATURES_PER_OBSTACLE] == 20.0)
 
 
 @given(x=coords, y=coords, theta=angles, seed=st.integers(0, 1000))
@@ -113,31 +121,31 @@ def test_batch_decode_keeps_padding():
 def test_decode_rejects_a_foreign_vector():
     with pytest.raises(
         ValueError,
-        match=re.escape("Expected an observation of shape (8 + 5K,) or (n, 8 + 5K), actually: (7,)"),
+        match=re.escape("Expected an observation of shape (8 + 6K,) or (n, 8 + 6K), actually: (7,)"),
     ):
         decode(np.zeros(7))
 
 
 def test_space_bounds_and_padding_come_from_the_feature_tables():
     spec = ObservationSpec(2, 4.0)
-    assert HEAD_SIZE == len(HEAD) == 8 and FEATURES_PER_OBSTACLE == len(OBSTACLE_SLOT) == 5
+    assert HEAD_SIZE == len(HEAD) == 8 and FEATURES_PER_OBSTACLE == len(OBSTACLE_SLOT) == 6
     space = make_observation_space(2, 4.0)
     np.testing.assert_array_equal(space.low, spec.low)
     np.testing.assert_array_equal(space.high, spec.high)
     head_low = [-4.0, -4.0, -1.0, -1.0, -4.0, -4.0, 0.0, 0.0]
     head_high = [4.0, 4.0, 1.0, 1.0, 4.0, 4.0, 8.0, Y2_MAX]
-    np.testing.assert_array_equal(spec.low, head_low + [-4.0, -4.0, 0.0, 0.0, -4.0] * 2)
-    np.testing.assert_array_equal(spec.high, head_high + [4.0, 4.0, 4.0, 4.0, 8.0] * 2)
-    assert spec.padding == (0.0, 0.0, 0.0, 0.0, 8.0)
-    assert spec.size == observation_size(2) == 18
+    np.testing.assert_array_equal(spec.low, head_low + [0.0, -4.0, -4.0, 0.0, 0.0, -4.0] * 2)
+    np.testing.assert_array_equal(spec.high, head_high + [1.0, 4.0, 4.0, 4.0, 4.0, 8.0] * 2)
+    assert spec.padding == (0.0, 0.0, 0.0, 0.0, 0.0, 8.0)
+    assert spec.size == observation_size(2) == 20
 
 
 @pytest.mark.parametrize(
     ("point", "at_high", "at_low"),
     [
-        ((40.0, -30.0, 0.4), [0, 6, 12, 17], [1]),  # far beyond L = 1: positions, y1, clearances
-        ((-25.0, 50.0, -2.0), [1, 6, 12, 17], [0]),
-        ((0.5, 0.5, 1.0), [7, 17], []),  # at the obstacle's centre: y2
+        ((40.0, -30.0, 0.4), [0, 6, 13, 19], [1]),  # far beyond L = 1: positions, y1, clearances
+        ((-25.0, 50.0, -2.0), [1, 6, 13, 19], [0]),
+        ((0.5, 0.5, 1.0), [7, 19], []),  # at the obstacle's centre: y2
     ],
 )
 def test_both_encoders_clip_to_the_table_bounds(point, at_high, at_low):
@@ -207,3 +215,32 @@ def test_feature_table_rejects_an_unknown_style():
 def test_observation_spec_is_validated(kwargs, message):
     with pytest.raises(ValueError, match=re.escape(message)):
         ObservationSpec(**kwargs)
+
+
+def test_the_presence_entry_marks_real_slots_and_the_decoder_reads_it():
+    obs, _ = observe(2.0, 1.0, 0.3, paper_scenario(), k=3)
+    assert [obs[slot_index("present", k)] for k in range(3)] == [1.0, 0.0, 0.0]
+    assert len(decode(obs).layout.rows) == 1
+    tampered = obs.copy()
+    tampered[slot_index("present", 0)] = 0.0  # the obstacle's entries stay, its presence goes
+    assert decode(tampered).layout.rows == ()
+    assert decode(np.stack([tampered])).layout.safety_distances[0, 0] == 0.0
+
+
+def test_slot_index_names_the_feature_and_refuses_unknown_ones():
+    assert slot_index("present") == HEAD_SIZE
+    assert slot_index("clearance", 2) == HEAD_SIZE + 2 * FEATURES_PER_OBSTACLE + 5
+    with pytest.raises(
+        ValueError, match=re.escape("Unknown obstacle-slot feature 'rho'; known features: present,")
+    ):
+        slot_index("rho")
+
+
+def test_a_layout_without_obstacles_is_all_padding_in_both_encoders():
+    empty = ClutterGenerator(n_obstacles=(0, 0)).sample(np.random.default_rng(0))
+    obs, out = observe(1.0, 2.0, 0.5, empty, k=2)
+    spec = ObservationSpec(2, 10.0)
+    np.testing.assert_array_equal(obs[HEAD_SIZE:], spec.padding * 2)
+    assert out.y2 == 0.0 and out.clearance == math.inf
+    layouts = LayoutBatch.from_scenarios([empty], m=3)
+    np.testing.assert_array_equal(observe_batch(np.array([[1.0, 2.0, 0.5]]), layouts, k=2)[0], obs)

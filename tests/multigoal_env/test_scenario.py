@@ -66,8 +66,21 @@ def test_scenario_rejects_nan_goal():
 
 
 def test_scenario_rejects_non_obstacles():
-    with pytest.raises(ValueError, match=re.escape("Expected `obstacles` to be a tuple of Obstacle")):
-        Scenario(obstacles=[Obstacle((3.0, 0.0), 0.5, 0.6)])
+    with pytest.raises(
+        ValueError, match=re.escape("Expected `obstacles` to be a tuple (or list) of Obstacle")
+    ):
+        Scenario(obstacles=[(3.0, 0.0, 0.5, 0.6)])
+
+
+def test_lists_arrays_and_numpy_scalars_are_numbers_too():
+    """A list of obstacles, a list or array as a pair, a NumPy scalar as a distance (issues 15, 16)."""
+    obstacle = Obstacle(np.array([3.0, 0.0]), np.float32(0.5), np.float64(0.6))
+    assert obstacle.center == (3.0, 0.0) and type(obstacle.safety_distance) is float
+    assert obstacle.safety_distance == 0.5 and obstacle.release_distance == 0.6
+    scenario = Scenario(obstacles=[obstacle], goal=[0.0, 0.0])
+    assert scenario.obstacles == (obstacle,) and scenario.goal == (0.0, 0.0)
+    with pytest.raises(ValueError, match=re.escape("Expected `safety_distance` to be finite numbers")):
+        Obstacle((3.0, 0.0), np.float32("nan"), 0.6)
 
 
 @pytest.mark.parametrize(
@@ -219,7 +232,8 @@ def test_growth_room_is_half_the_goal_margin_and_a_quarter_of_the_narrowest_gap(
 @given(seed=st.integers(0, 2**16), share=st.floats(0.0, 0.999))
 def test_layouts_grown_within_their_room_are_valid_scenarios(seed, share):
     layouts = ClutterGenerator().sample_batch(np.random.default_rng(seed), 4)
-    grown = layouts.grown(share * layouts.growth_room())
+    room = layouts.growth_room()  # inf for a layout without obstacles: any growth is valid
+    grown = layouts.grown(share * np.where(np.isfinite(room), room, 1.0))
     for i in range(4):
         scenario = grown.scenario(i)  # validated: goal in X1, release disks disjoint
         real = layouts.safety_distances[i] > 0.0
@@ -227,3 +241,10 @@ def test_layouts_grown_within_their_room_are_valid_scenarios(seed, share):
             scenario.release_distances - scenario.safety_distances,
             (layouts.release_distances[i] - layouts.safety_distances[i])[real],
         )
+
+
+def test_the_default_clutter_draws_every_count_from_none_to_six():
+    """So that a policy trained on clutter has seen every padding of its slots (issue 12)."""
+    layouts = ClutterGenerator().sample_batch(np.random.default_rng(0), 700)
+    counts = np.bincount((layouts.safety_distances > 0.0).sum(axis=1), minlength=7)
+    assert counts.tolist() == [c for c in counts if c > 50] and len(counts) == 7

@@ -32,7 +32,7 @@ def test_make_vec_uses_the_native_entry_point(env_id):
     assert isinstance(env, MultigoalUnicycleVectorEnv)
     assert env.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     assert env.max_episode_steps == multigoal_env.MAX_EPISODE_STEPS
-    assert env.observation_space.shape == (3, 23)
+    assert env.observation_space.shape == (3, 26)
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)

@@ -9,6 +9,7 @@ import pytest
 import multigoal_env
 from agents import GoalStabilizer
 from multigoal_env import MultigoalUnicycleVectorEnv
+from multigoal_env.observation import slot_index
 from wrappers import SupervisorWrapper, VectorSupervisorWrapper
 
 ENV_IDS = list(multigoal_env.ENV_IDS)
@@ -16,7 +17,7 @@ ENV_IDS = list(multigoal_env.ENV_IDS)
 
 def adversarial(obs):
     """Full speed at the nearest obstacle: the first observed slot (ahead, left)."""
-    ahead, left = obs[..., 8], obs[..., 9]
+    ahead, left = obs[..., slot_index("obstacle_ahead")], obs[..., slot_index("obstacle_left")]
     turn = np.clip(np.arctan2(left, ahead) * 5.0 / (6 * np.pi), -1, 1)
     return np.stack([np.ones_like(turn), turn], axis=-1).astype(np.float32)
 
@@ -25,7 +26,7 @@ def adversarial(obs):
 @pytest.mark.parametrize("env_id", ENV_IDS)
 @pytest.mark.parametrize("policy", ["goal", "adversarial", "random"])
 def test_same_modes_actions_and_switches_as_single_wrappers(env_id, trigger, policy):
-    n, seed = 8, 100
+    n, seed = 8, 8
     vec = VectorSupervisorWrapper(gym.make_vec(env_id, num_envs=n), trigger=trigger)
     singles = [SupervisorWrapper(gym.make(env_id), trigger=trigger) for _ in range(n)]
     obs, info = vec.reset(seed=seed)

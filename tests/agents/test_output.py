@@ -6,9 +6,11 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.output import strict_json
+from agents.output import strict_json
 
-DOCS = Path(__file__).resolve().parents[2] / "docs"
+ROOT = Path(__file__).resolve().parents[2]
+DOCS = ROOT / "docs"
+COMMITTED = sorted(DOCS.glob("*/*.json")) + sorted((ROOT / "agents" / "models").glob("*.json"))
 
 
 def refuse(constant):
@@ -25,6 +27,6 @@ def test_non_finite_values_become_null_at_any_depth():
     assert text.endswith("\n")
 
 
-@pytest.mark.parametrize("path", sorted(DOCS.glob("*/*.json")), ids=lambda p: str(p.relative_to(DOCS)))
+@pytest.mark.parametrize("path", COMMITTED, ids=lambda p: str(p.relative_to(ROOT)))
 def test_every_committed_result_file_is_strict_json(path):
     json.loads(path.read_text(), parse_constant=refuse)
