@@ -11,7 +11,7 @@ the command around these functions; :mod:`benchmarks.reports` tables the results
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cache
 from typing import Any
 
@@ -109,21 +109,29 @@ class Cell:
 
     :param policy: one of :data:`POLICIES`.
     :param shield: one of :data:`SHIELDS`.
-    :param scenario: a scenario name.
+    :param scenario: a scenario name: a built-in one, or the name of ``source``.
     :param disturbance: the bound ``D`` of the uniform input disturbance (0: none) [m/s, rad/s].
+    :param source: a user's own scenario source (``--scenario-file``), or None for the built-in
+        ``scenario``.
     """
 
     policy: str
     shield: str
     scenario: str
     disturbance: float
+    source: Any = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
             raise ValueError(f"Unknown policy {self.policy!r}; known policies: {', '.join(POLICIES)}")
         if self.shield not in SHIELDS:
             raise ValueError(f"Expected `shield` in {SHIELDS}, actually: {self.shield!r}")
-        make_scenario(self.scenario)  # raises on an unknown name
+        if self.source is None:
+            make_scenario(self.scenario)  # raises on an unknown name
+        elif self.scenario in SCENARIO_NAMES:
+            raise ValueError(
+                f"Expected a user scenario's name apart from the built-in ones, actually: {self.scenario!r}"
+            )
         non_negative("disturbance", self.disturbance)
 
     @property
@@ -172,12 +180,15 @@ def _pretrained(name: str) -> Any:
 
 
 def make_policy(name: str, scenario: str, seed: int) -> Any:
-    """The nominal policy ``name`` for ``scenario`` (the shipped PPO models are per scenario).
+    """The nominal policy ``name`` for ``scenario`` (the shipped PPO models are per scenario; on
+    a user's own layout, the clutter ones, trained on 0 to 6 obstacles of any placement).
 
     :param name: one of :data:`POLICIES`.
     :param scenario: the scenario name, which picks the PPO model.
     :param seed: the seed of the random policy.
     """
+    if scenario not in SCENARIO_NAMES:
+        scenario = "clutter"
     if name == "goal":
         return GoalStabilizer()
     if name == "ppo-bare":
@@ -206,7 +217,7 @@ def run_cell(cell: Cell, *, episodes: int, seed: int) -> CellResult:
     policy = make_policy(cell.policy, cell.scenario, seed)
     result: Evaluation = evaluate(
         policy,
-        scenario=cell.scenario,
+        scenario=cell.scenario if cell.source is None else cell.source,
         episodes=episodes,
         seed=episode_seed(seed),
         shield=shield_factory(cell.shield),

@@ -31,6 +31,7 @@ from benchmarks.cells import POLICIES, SHIELDS, Cell, CellResult, contrast_episo
 from benchmarks.plots import plot_clearance, plot_contrast, plot_failure_rates, plot_trajectories
 from benchmarks.reports import import_uninterrupted, markdown_table, output_set, write_csv, write_json
 from multigoal_env import SCENARIO_NAMES
+from multigoal_env.scenario_file import load_scenario
 
 __all__ = ["DEFAULT_DISTURBANCES", "OUTPUT_NAMES", "build_parser", "main", "run"]
 
@@ -121,6 +122,14 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"scenarios; any of {', '.join(SCENARIO_NAMES)}",
     )
     parser.add_argument(
+        "--scenario-file",
+        action="append",
+        default=[],
+        metavar="SPEC",
+        help="also run on your own layout: a JSON file (format: multigoal_env.scenario_file) or "
+        "module:attribute; may be given more than once",
+    )
+    parser.add_argument(
         "--shields",
         nargs="+",
         choices=list(SHIELDS),
@@ -175,12 +184,21 @@ def main(argv: Sequence[str] | None = None) -> list[CellResult]:
             f"argument --plot-disturbance: expected one of --disturbance {args.disturbance}, "
             f"got {args.plot_disturbance:g}"
         )
+    sources: dict[str, Any] = {name: None for name in args.scenarios}
+    for spec in args.scenario_file:
+        try:
+            name, source = load_scenario(spec)
+        except ValueError as error:
+            parser.error(f"argument --scenario-file: {error}")
+        if name in sources:
+            parser.error(
+                f"argument --scenario-file: the scenario name {name!r} is taken; give the file another name"
+            )
+        sources[name] = source
     try:
         cells = [
-            Cell(policy=p, shield=s, scenario=sc, disturbance=float(d))
-            for sc, d, p, s in itertools.product(
-                args.scenarios, args.disturbance, args.policies, args.shields
-            )
+            Cell(policy=p, shield=s, scenario=sc, disturbance=float(d), source=sources[sc])
+            for sc, d, p, s in itertools.product(sources, args.disturbance, args.policies, args.shields)
         ]
     except ValueError as error:  # argparse has checked the choices: only a negative --disturbance is left
         parser.error(f"argument --disturbance: {error}")
@@ -198,6 +216,7 @@ def main(argv: Sequence[str] | None = None) -> list[CellResult]:
         config: dict[str, Any] = {
             "policies": args.policies,
             "scenarios": args.scenarios,
+            "scenario_files": args.scenario_file,
             "shields": args.shields,
             "episodes": args.episodes,
             "disturbances": args.disturbance,

@@ -75,6 +75,14 @@ def save(fig: Any, path: Path) -> Path:
     return out
 
 
+def _scenarios(results: Sequence[CellResult]) -> list[str]:
+    """The scenarios of ``results``: the built-in ones in their order, then a user's own."""
+    present = list(dict.fromkeys(r.cell.scenario for r in results))
+    return sorted(
+        present, key=lambda s: SCENARIO_NAMES.index(s) if s in SCENARIO_NAMES else len(SCENARIO_NAMES)
+    )
+
+
 def _levels(results: Sequence[CellResult], disturbances: Sequence[float] | None) -> list[float]:
     present = sorted({r.cell.disturbance for r in results})
     return present if disturbances is None else [d for d in present if d in set(disturbances)]
@@ -93,7 +101,7 @@ def plot_failure_rates(
     plt = pyplot()
 
     levels = _levels(results, disturbances)
-    scenarios = [s for s in SCENARIO_NAMES if any(r.cell.scenario == s for r in results)]
+    scenarios = _scenarios(results)
     policies = [p for p in POLICIES if any(r.cell.policy == p for r in results)]
     fig, axes = plt.subplots(
         len(levels), len(scenarios), figsize=(6.5 * len(scenarios), 4.2 * len(levels)), squeeze=False
@@ -210,7 +218,7 @@ def plot_clearance(
     plt = pyplot()
 
     levels = _levels(results, disturbances)
-    scenarios = [s for s in SCENARIO_NAMES if any(r.cell.scenario == s for r in results)]
+    scenarios = _scenarios(results)
     fig, axes = plt.subplots(
         len(levels), len(scenarios), figsize=(6 * len(scenarios), 4 * len(levels)), squeeze=False
     )

@@ -163,3 +163,21 @@ def test_plot_disturbance_must_be_one_of_the_levels(capsys):
     assert (
         "argument --plot-disturbance: expected one of --disturbance [0.0], got 0.5" in capsys.readouterr().err
     )
+
+
+def test_the_benchmark_runs_on_a_users_layout(tmp_path, capsys):
+    layout = tmp_path / "pillars.json"
+    layout.write_text(
+        '{"obstacles": [{"center": [1.0, 0.4], "safety_distance": 0.3, "release_distance": 0.36}],'
+        ' "start": {"radius": [1.8, 2.4]}}'
+    )
+    argv = ["--episodes", "3", "--policies", "goal", "ppo-bare", "--shields", "none", "predictive"]
+    argv += ["--disturbance", "0", "--scenarios", "paper", "--scenario-file", str(layout)]
+    results = compare.main([*argv, "--out", str(tmp_path / "out"), "--no-progress", "--workers", "1"])
+    assert {r.cell.scenario for r in results} == {"paper", "pillars"}
+    printed = capsys.readouterr().out
+    assert "| pillars | 0 | goal | predictive |" in printed and "| pillars | 0 | ppo-bare | none |" in printed
+    assert all(r.summary.failure.k == 0 for r in results if r.cell.shield == "predictive")
+    with pytest.raises(SystemExit):
+        compare.main([*argv[:-1], str(tmp_path / "missing.json")])
+    assert "argument --scenario-file: No scenario file at" in capsys.readouterr().err
