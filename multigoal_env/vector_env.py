@@ -182,16 +182,19 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
         """New episodes for ``rows``, drawn but not installed: seeded robot by robot (robot ``i``
         as the single environment seeded ``seed + i``), or from ``np_random`` at once."""
         disturbance = self.disturbance
-        if seed is None:
+        source = self.scenario_source
+        if seed is None and isinstance(source, (Scenario, ClutterGenerator)):
             rng = self.np_random
             layouts = self._draw_layouts(rng, len(rows))
             starts = self._draw_starts(rng, layouts) if draw_starts else None
             episodes = None if disturbance is None else disturbance.start(rng, n=len(rows))
             return _Episodes(layouts, starts, episodes)
+        # Robot by robot: seeded (robot i as the single env seeded seed + i), or, for a source
+        # that only samples scenarios, from np_random: each start from its own scenario's region.
         scenarios, starts_drawn, episodes_drawn = [], [], []
         for i in rows:
-            rng, _ = seeding.np_random(int(seed) + int(i))
-            scenario = self.scenario_source.sample(rng)
+            rng = self.np_random if seed is None else seeding.np_random(int(seed) + int(i))[0]
+            scenario = source.sample(rng)
             scenarios.append(scenario)
             if draw_starts:
                 starts_drawn.append(scenario.sample_start(rng))
