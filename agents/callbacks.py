@@ -8,8 +8,8 @@ it found and keeps the best model.
   ========================  ===================================================================
   ``rollout/ep_cost_mean``  mean episode cost (violating steps per episode, ``info["cost"]``)
   ``rollout/violation_rate``  share of episodes with at least one violating step
-  ``rollout/override_rate``  share of steps the supervisor overrode (``info["overridden"]``;
-                            only when the environment is supervised)
+  ``rollout/override_rate``  share of those episodes' steps the supervisor overrode
+                            (``info["overridden"]``; only when the environment is supervised)
   ``rollout/success_rate``  SB3 records it itself, from ``info["is_success"]``
   ========================  ===================================================================
 
@@ -53,7 +53,7 @@ class SafetyLogCallback(BaseCallback):
         self.window = window
         self.costs: deque[float] = deque(maxlen=window)
         self.violated: deque[bool] = deque(maxlen=window)
-        self.overridden: deque[float] = deque(maxlen=window)
+        self.overridden: deque[tuple[float, float]] = deque(maxlen=window)
         self._running: np.ndarray | None = None
 
     def _on_training_start(self) -> None:
@@ -77,7 +77,7 @@ class SafetyLogCallback(BaseCallback):
             if dones[i]:
                 self.costs.append(running[i, 0])
                 self.violated.append(running[i, 1] > 0)
-                self.overridden.append(running[i, 2] / running[i, 3])
+                self.overridden.append((running[i, 2], running[i, 3]))  # overridden, steps
                 running[i] = 0.0
         return True
 
@@ -87,7 +87,8 @@ class SafetyLogCallback(BaseCallback):
         self.logger.record("rollout/ep_cost_mean", float(np.mean(self.costs)))
         self.logger.record("rollout/violation_rate", float(np.mean(self.violated)))
         if self._supervised:
-            self.logger.record("rollout/override_rate", float(np.mean(self.overridden)))
+            overridden, steps = np.sum(np.array(self.overridden), axis=0)
+            self.logger.record("rollout/override_rate", float(overridden / steps))
 
 
 class SafetyEvalCallback(BaseCallback):

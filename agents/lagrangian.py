@@ -31,11 +31,12 @@ maximised over the policy and minimised over :math:`\lambda \ge 0`, alternately:
   with :math:`\hat J_c` the mean cost of the episodes that ended during the rollout (no update
   when none ended), :math:`\eta` the learning rate, :math:`\beta_1 = 0.9`,
   :math:`\beta_2 = 0.999`, :math:`\epsilon = 10^{-8}`. Adam makes the step about :math:`\eta`
-  per rollout whatever the cost's scale: plain gradient ascent would jump by hundreds when an
-  untrained policy sits in an obstacle for a whole episode (an episode is not ended by a
-  violation, so its cost can reach the time limit), and then need thousands of rollouts to come
-  back down once the policy is safe. So :math:`\lambda` rises by about :math:`\eta` per rollout
-  while the measured cost exceeds the limit, and falls likewise below it.
+  per rollout whatever the cost's scale while the violation persists: plain gradient ascent would
+  jump by hundreds when an untrained policy sits in an obstacle for a whole episode (an episode is
+  not ended by a violation, so its cost can reach the time limit). The price is Adam's memory:
+  its second moment remembers those large early violations for about :math:`1/(1-\beta_2)` =
+  1000 rollouts, so once the policy keeps to the limit, :math:`\lambda` comes down far more
+  slowly than it went up (as OmniSafe's does): in practice it settles near its largest value.
 
 It is built on Stable-Baselines3, not a fork: the algorithm is SB3's ``PPO`` unchanged (the model
 saves and loads as a ``PPO``, so :func:`agents.load_pretrained` loads it like the others), the
@@ -58,6 +59,8 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
+from multigoal_env.validation import is_real
+
 __all__ = ["LagrangeMultiplier", "LagrangeMultiplierCallback", "LagrangianReward"]
 
 _BETA1, _BETA2, _EPSILON = 0.9, 0.999, 1e-8
@@ -69,7 +72,7 @@ class LagrangeMultiplier:
     callback share).
 
     :param cost_limit: ``C``, the limit on the expected episode cost (violating steps per episode).
-    :param learning_rate: ``η``, the step of the multiplier's projected gradient ascent.
+    :param learning_rate: ``η``, the step size of the multiplier's Adam update.
     :param value: ``λ``, its current value (initially ``λ_0 >= 0``).
     """
 
@@ -82,7 +85,7 @@ class LagrangeMultiplier:
     def __post_init__(self) -> None:
         for name in ("cost_limit", "learning_rate", "value"):
             number = getattr(self, name)
-            if isinstance(number, bool) or not isinstance(number, (int, float, np.floating)):
+            if not is_real(number):
                 raise ValueError(f"Expected `{name}` to be a number, actually: {number!r}")
             if not math.isfinite(number) or number < 0.0:
                 raise ValueError(f"Expected `{name}` to be finite and non-negative, actually: {number!r}")

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import glob
 import hashlib
 import json
 import math
@@ -176,8 +177,13 @@ def verify_set(folder: Path | str) -> dict[str, Any]:
     manifest_path = folder / MANIFEST
     if not manifest_path.is_file():
         raise ValueError(f"{folder} is not a complete output set: no {MANIFEST}")
-    manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
-    files = manifest["files"]
+    try:
+        manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
+        files = dict(manifest["files"])
+    except (ValueError, KeyError, TypeError) as error:
+        raise ValueError(f"{manifest_path} is not a manifest: {error}") from None
+    if any(Path(name).name != name for name in files):
+        raise ValueError(f"{manifest_path} lists a path outside its folder: {sorted(files)}")
     present = {p.name for p in folder.iterdir() if p.is_file() and p.name != MANIFEST}
     if present != set(files):
         raise ValueError(
@@ -210,29 +216,39 @@ class OutputLock:
     """
 
     def __init__(self, target: Path | str) -> None:
-        self.target = Path(target)
+        self.target = Path(os.path.abspath(target))  # ``.`` and ``..`` name their directory
         self.lock = self.target.parent / f".{self.target.name}.lock"
 
     def acquire(self) -> None:
+        """Take the lock, or :class:`OutputBusy`. The lock file appears with the pid already in it
+        (written to a private file, then hard-linked into place, which fails if it exists), so a
+        reader never sees an empty lock; a second lock from this same process is refused too."""
         for _ in range(2):
+            fd, private = tempfile.mkstemp(prefix=f".{self.target.name}.pid-", dir=self.target.parent)
             try:
-                fd = os.open(self.lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+                with os.fdopen(fd, "w") as handle:
+                    handle.write(f"{os.getpid()}\n")
+                os.link(private, self.lock)
             except FileExistsError:
                 try:
-                    owner = int(self.lock.read_text().strip() or "0")
+                    owner = int(self.lock.read_text().strip())
                 except (OSError, ValueError):
                     owner = 0
-                if owner and owner != os.getpid() and _alive(owner):
+                if owner and _alive(owner):
                     raise OutputBusy(
                         f"Another run (pid {owner}) is writing {self.target}; wait for it to finish, "
                         f"or remove {self.lock} if that process is not one of ours"
                     ) from None
                 self.lock.unlink(missing_ok=True)  # its owner is gone: take it over, and
-                for leftover in self.target.parent.glob(f".{self.target.name}.[no][el][wd]-*"):
-                    shutil.rmtree(leftover, ignore_errors=True)  # its staging directories
+                pattern = f".{glob.escape(self.target.name)}.[no][el][wd]-*"
+                for leftover in self.target.parent.glob(pattern):  # its staging files and folders
+                    if leftover.is_dir() and not leftover.is_symlink():
+                        shutil.rmtree(leftover, ignore_errors=True)
+                    else:
+                        leftover.unlink(missing_ok=True)
                 continue
-            with os.fdopen(fd, "w") as handle:
-                handle.write(f"{os.getpid()}\n")
+            finally:
+                Path(private).unlink(missing_ok=True)
             return
         raise OutputBusy(f"Could not take the lock {self.lock}")
 
@@ -268,7 +284,7 @@ class OutputSet:
     """
 
     def __init__(self, target: Path | str, *, command: str = "", known_names: Collection[str] = ()) -> None:
-        self.target = Path(target)
+        self.target = Path(os.path.abspath(target))  # ``.`` and ``..`` name their directory
         self.command = command
         self.known_names = frozenset(known_names)
         self.lock = OutputLock(self.target)
@@ -276,6 +292,10 @@ class OutputSet:
 
     def _check_target(self) -> None:
         target = self.target
+        if target.is_symlink():
+            raise OutputError(
+                f"Expected `--out` not to be a symbolic link (give its target), actually: {target}"
+            )
         if target.exists() and not target.is_dir():
             raise OutputError(f"Expected `--out` to be a directory, actually a file: {target}")
         if (
@@ -348,10 +368,18 @@ class OutputSet:
             self.lock.release()
 
 
-def _umask() -> int:
+def _read_umask() -> int:
     umask = os.umask(0)
     os.umask(umask)
     return umask
+
+
+_UMASK = _read_umask()
+"""The process's umask, read once at import (reading it sets it for a moment: not per file)."""
+
+
+def _umask() -> int:
+    return _UMASK
 
 
 def exit_on_interrupt(main: Callable[[], Any]) -> None:

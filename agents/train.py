@@ -20,6 +20,9 @@ What a run shows and keeps:
 * Every ``--eval-freq`` steps an evaluation on episodes of its own seeds prints one line and
   saves the best model so far (by success, then lower cost) beside the model, as
   ``<name>-best.zip``.
+* Under ``--supervised``, ``rollout/ep_rew_mean`` is the env's reward without the override
+  penalty with subprocesses (SB3's ``Monitor`` sits inside the wrapper) and with it on the native
+  env (``VecMonitor`` sits outside the batched wrapper); PPO learns from the penalised one in both.
 * A warning when the run is too short to learn (fewer steps than one PPO rollout, or than SAC's
   ``learning_starts``).
 * The model's card (``<name>.json``): the configuration, the command that reproduces it (every
@@ -37,6 +40,7 @@ import json
 import math
 import os
 import platform
+import shlex
 import time
 import warnings
 from collections.abc import Sequence
@@ -241,6 +245,13 @@ class TrainConfig:
             raise ValueError(f"Expected `verbose` in (0, 1, 2), actually: {self.verbose!r}")
         if not isinstance(self.hyperparameters, dict):
             raise ValueError(f"Expected `hyperparameters` to be a dict, actually: {self.hyperparameters!r}")
+        try:  # the card and its command hold them: JSON values only, checked before any training
+            json.dumps(self.hyperparameters, allow_nan=False)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"Expected `hyperparameters` of JSON values (the card's command repeats them), "
+                f"actually: {self.hyperparameters!r}"
+            ) from None
 
     @property
     def env_id(self) -> str:
@@ -269,10 +280,10 @@ class TrainConfig:
         if self.vec_env != "subproc":
             flags.append(f"--vec-env {self.vec_env}")
         if self.hyperparameters:
-            flags.append(f"--hyperparameters '{json.dumps(self.hyperparameters, sort_keys=True)}'")
+            flags.append(f"--hyperparameters {shlex.quote(json.dumps(self.hyperparameters, sort_keys=True))}")
         if self.tensorboard is not None:
-            flags.append(f"--tensorboard {self.tensorboard}")
-        return f"python -m agents.train {' '.join(flags)} --out {out}"
+            flags.append(f"--tensorboard {shlex.quote(str(self.tensorboard))}")
+        return f"python -m agents.train {' '.join(flags)} --out {shlex.quote(str(out))}"
 
 
 @dataclass(frozen=True)
@@ -353,13 +364,13 @@ def train(config: TrainConfig, out: Path | str, *, callbacks: Sequence[BaseCallb
     """Train, save to ``out`` (with ``out``'s ``.json`` beside it: the card), and evaluate.
 
     :param config: what to train.
-    :param out: where to save the model (``.zip`` is added when missing); the best model of the
+    :param out: where to save the model (``.zip`` is appended when missing); the best model of the
         evaluations during training goes beside it, as ``<name>-best.zip``.
     :param callbacks: run beside the project's (e.g. to watch the training infos).
     """
     out = Path(out)
     if out.suffix != ".zip":
-        out = out.with_suffix(".zip")
+        out = out.with_name(out.name + ".zip")  # added, not replacing: model.v2 -> model.v2.zip
     check_writable(out)
     lock = OutputLock(out)
     lock.acquire()  # before any work: a second run on the same --out fails now, not at the end
@@ -390,39 +401,39 @@ def _train(
         warnings.warn(message, UserWarning, stacklevel=2)
     make = _make_native_env if config.vec_env == "native" else partial(_make_env, monitor=True)
     env = make(config, n_envs=config.n_envs, seed=config.seed)
-    own: list[BaseCallback] = [SafetyLogCallback()]
-    multiplier = None
-    if config.lagrangian:
-        multiplier = LagrangeMultiplier(cost_limit=config.cost_limit, learning_rate=config.lagrangian_lr)
-        env = LagrangianReward(env, multiplier)
-        own.append(LagrangeMultiplierCallback(env))
-    evaluation = SafetyEvalCallback(
-        scenario=config.scenario,
-        supervised=config.supervised,
-        episodes=CALLBACK_EPISODES,
-        seed=CALLBACK_EVAL_SEED + config.seed,
-        eval_freq=max(1, config.eval_freq // config.n_envs),
-        best_model_path=out.with_name(f"{out.stem}-best.zip"),
-        verbose=min(config.verbose, 1),
-    )
-    own.append(evaluation)
-    model = algorithm_class(config.algo)(
-        "MlpPolicy",
-        env,
-        seed=config.seed,
-        device="cpu",
-        verbose=config.verbose,
-        tensorboard_log=config.tensorboard,
-        **hyperparameters,
-    )
-    start = time.perf_counter()
     try:
+        own: list[BaseCallback] = [SafetyLogCallback()]
+        multiplier = None
+        if config.lagrangian:
+            multiplier = LagrangeMultiplier(cost_limit=config.cost_limit, learning_rate=config.lagrangian_lr)
+            env = LagrangianReward(env, multiplier)
+            own.append(LagrangeMultiplierCallback(env))
+        evaluation = SafetyEvalCallback(
+            scenario=config.scenario,
+            supervised=config.supervised,
+            episodes=CALLBACK_EPISODES,
+            seed=CALLBACK_EVAL_SEED + config.seed,
+            eval_freq=max(1, config.eval_freq // config.n_envs),
+            best_model_path=out.with_name(f"{out.stem}-best.zip"),
+            verbose=min(config.verbose, 1),
+        )
+        own.append(evaluation)
+        model = algorithm_class(config.algo)(
+            "MlpPolicy",
+            env,
+            seed=config.seed,
+            device="cpu",
+            verbose=config.verbose,
+            tensorboard_log=config.tensorboard,
+            **hyperparameters,
+        )
+        start = time.perf_counter()
         model.learn(
             total_timesteps=config.timesteps,
             callback=CallbackList([*own, *callbacks]),
             progress_bar=config.progress_bar,
         )
-    finally:
+    finally:  # the subprocesses end whatever failed, from building the model on
         env.close()
     seconds = time.perf_counter() - start
     model.save(staged_model)

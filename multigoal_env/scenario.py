@@ -41,7 +41,11 @@ __all__ = [
 def _check_finite(name: str, value: Any) -> None:
     values = value if isinstance(value, tuple) else (value,)
     for item in values:
-        if not is_real(item) or not math.isfinite(item):
+        try:
+            finite = is_real(item) and math.isfinite(item)
+        except OverflowError:  # an int too large for a float
+            finite = False
+        if not finite:
             raise ValueError(f"Expected `{name}` to be finite numbers, actually: {value!r}")
 
 

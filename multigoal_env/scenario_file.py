@@ -109,10 +109,12 @@ def load_scenario(spec: str) -> tuple[str, Scenario | ScenarioSource]:
     """
     path = Path(spec)
     if path.suffix == ".json" or path.exists():
+        if not path.is_file():
+            raise ValueError(f"No scenario file at {spec}" + (" (a directory)" if path.is_dir() else ""))
         try:
             data = json.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise ValueError(f"No scenario file at {spec}") from None
+        except (OSError, UnicodeDecodeError) as error:
+            raise ValueError(f"Cannot read {spec}: {error}") from None
         except json.JSONDecodeError as error:
             raise ValueError(f"{spec} is not JSON: {error}") from None
         try:
@@ -125,10 +127,10 @@ def load_scenario(spec: str) -> tuple[str, Scenario | ScenarioSource]:
         raise ValueError(f"Expected a .json file or `module:attribute`, actually: {spec!r}")
     try:
         value = getattr(importlib.import_module(module_name), attribute)
-    except (ImportError, AttributeError) as error:
+        if isinstance(value, type) or (callable(value) and not isinstance(value, (Scenario, ScenarioSource))):
+            value = value()  # a class (its default instance) or a factory
+    except (ImportError, AttributeError, TypeError, ValueError) as error:
         raise ValueError(f"Cannot load {spec!r}: {error}") from None
-    if isinstance(value, type) or (callable(value) and not isinstance(value, (Scenario, ScenarioSource))):
-        value = value()  # a class (its default instance) or a factory
     if not isinstance(value, (Scenario, ScenarioSource)):
         raise ValueError(
             f"Expected {spec!r} to be a Scenario or a source with sample(rng), actually: {value!r}"

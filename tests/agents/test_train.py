@@ -208,3 +208,27 @@ def test_ppo_lagrangian_end_to_end_with_its_card_and_logs(tmp_path, capsys):
     assert set(card["versions"]) >= {"python", "numpy", "torch", "stable-baselines3", "gymnasium"}
     assert card["seeds"]["held_out_evaluation"] == 1_000_000 and card["best_during_training"]["timesteps"] > 0
     assert card["lagrangian"]["cost_limit"] == 0.05 and card["lagrangian"]["final_lambda"] >= 0.0
+
+
+def test_the_zip_suffix_is_appended_and_the_command_is_shell_quoted():
+    config = TrainConfig(tensorboard="my logs", hyperparameters={"policy_kwargs": {"net_arch": [8]}})
+    command = config.command("my models/ppo.v2.zip")
+    assert shlex.split(command)[-1] == "my models/ppo.v2.zip"
+    assert shlex.split(command)[shlex.split(command).index("--tensorboard") + 1] == "my logs"
+    args = train_module.build_parser().parse_args(shlex.split(command)[3:])
+    assert train_module.config_from_args(args).hyperparameters == {"policy_kwargs": {"net_arch": [8]}}
+
+
+def test_hyperparameters_that_json_cannot_hold_are_refused_before_training():
+    with pytest.raises(ValueError, match=re.escape("Expected `hyperparameters` of JSON values")):
+        TrainConfig(hyperparameters={"policy_kwargs": {"activation_fn": object}})
+
+
+@pytest.mark.slow
+def test_a_name_with_a_dot_keeps_it(tmp_path):
+    config = TrainConfig(
+        timesteps=128, n_envs=1, eval_episodes=2, eval_freq=512, progress_bar=False, verbose=0
+    )
+    with pytest.warns(UserWarning, match="less than one PPO rollout"):
+        result = train(config, tmp_path / "ppo.v2")
+    assert result.path == tmp_path / "ppo.v2.zip" and (tmp_path / "ppo.v2.json").is_file()

@@ -88,3 +88,27 @@ def test_the_readme_example_is_valid(tmp_path):
     path.write_text(block)
     name, scenario = load_scenario(str(path))
     assert name == "two_pillars" and len(scenario.obstacles) == 2
+
+
+def test_odd_inputs_are_value_errors_too(tmp_path):
+    """A review's findings: a huge integer, a directory, a non-UTF-8 file, a class needing
+    arguments, a relative module name."""
+    huge = tmp_path / "huge.json"
+    huge.write_text(
+        '{"obstacles": [{"center": [1'
+        + "0" * 400
+        + ', 0], "safety_distance": 0.3, "release_distance": 0.4}]}'
+    )
+    with pytest.raises(ValueError, match=re.escape("obstacles[0]: Expected `center` to be finite numbers")):
+        load_scenario(str(huge))
+    folder = tmp_path / "layouts.json"
+    folder.mkdir()
+    with pytest.raises(ValueError, match=re.escape("(a directory)")):
+        load_scenario(str(folder))
+    latin = tmp_path / "latin.json"
+    latin.write_bytes(b'{"name": "caf\xe9", "obstacles": []}')
+    with pytest.raises(ValueError, match="Cannot read"):
+        load_scenario(str(latin))
+    for spec in ("multigoal_env.scenario:Scenario", ".relative:thing"):
+        with pytest.raises(ValueError, match=re.escape(f"Cannot load {spec!r}")):
+            load_scenario(spec)
