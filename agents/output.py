@@ -47,6 +47,7 @@ __all__ = [
     "OutputSet",
     "check_writable",
     "exit_on_interrupt",
+    "interrupts_held",
     "publish_files",
     "strict_json",
     "verify_set",
@@ -71,7 +72,7 @@ def write_atomically(path: Path, writer: Callable[[Path], None]) -> Path:
     tmp = Path(name)
     try:
         writer(tmp)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; give it a normal file's mode
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes it private; give it a normal file's mode
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -127,7 +128,7 @@ def _alive(pid: int) -> bool:
 
 
 @contextlib.contextmanager
-def _interrupts_held() -> Iterator[None]:
+def interrupts_held() -> Iterator[None]:
     """SIGINT and SIGTERM held off (delivered after the block), in the main thread.
 
     The signals are deferred by Python handlers that only note them, not by a signal mask: a mask
@@ -266,7 +267,7 @@ class OutputLock:
 def publish_files(staged: dict[Path, Path]) -> None:
     """Rename every staged file onto its target, with interrupts held off until all are in place
     (so that a Ctrl-C cannot leave a new model beside an old card)."""
-    with _interrupts_held():
+    with interrupts_held():
         for source, target in staged.items():
             os.replace(source, target)
 
@@ -325,7 +326,7 @@ class OutputSet:
         try:
             # The lock and the staging directory together or neither: an interrupt held off here is
             # raised as the block ends, still inside this ``try``, which then removes both.
-            with _interrupts_held():
+            with interrupts_held():
                 self.lock.acquire()
                 acquired = True
                 self.staging = Path(
@@ -346,8 +347,8 @@ class OutputSet:
         files = {p.name: _sha256(p) for p in sorted(staging.iterdir()) if p.is_file()}
         manifest = {"command": self.command, "files": files}
         write_text_atomically(staging / MANIFEST, strict_json(manifest))
-        os.chmod(staging, 0o777 & ~_umask())
-        with _interrupts_held():
+        os.chmod(staging, 0o777 & ~_UMASK)
+        with interrupts_held():
             if not self.target.exists():
                 os.rename(staging, self.target)
             elif _exchange(staging, self.target):
@@ -376,10 +377,6 @@ def _read_umask() -> int:
 
 _UMASK = _read_umask()
 """The process's umask, read once at import (reading it sets it for a moment: not per file)."""
-
-
-def _umask() -> int:
-    return _UMASK
 
 
 def exit_on_interrupt(main: Callable[[], Any]) -> None:

@@ -20,9 +20,7 @@ import io
 import math
 import platform
 import shlex
-import signal
 import sys
-import threading
 from collections.abc import Collection, Iterator, Sequence
 from pathlib import Path
 from types import ModuleType
@@ -34,6 +32,7 @@ from agents.output import (
     OutputLock,
     OutputSet,
     check_writable,
+    interrupts_held,
     strict_json,
     write_text_atomically,
 )
@@ -219,14 +218,5 @@ def import_uninterrupted(name: str) -> ModuleType:
     """
     if name in sys.modules:
         return sys.modules[name]
-    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGINT) is None:
-        return importlib.import_module(name)  # (None: a handler not set from Python, kept)
-    noted: list[int] = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: noted.append(signum))
-    try:
-        module = importlib.import_module(name)
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if noted:
-        signal.raise_signal(signal.SIGINT)  # handled now, as it would have been
-    return module
+    with interrupts_held():  # noted, and raised once the module is whole
+        return importlib.import_module(name)
