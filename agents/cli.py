@@ -7,6 +7,7 @@ argument types that reject bad values with an argparse error (never a traceback)
 * :func:`positive_int`, :func:`non_negative_int`, :func:`finite_float`, :func:`positive_float`,
   :func:`non_negative_float` and :func:`at_least` are ``type=`` callables: a value out of range or
   not finite is reported by argparse as ``argument --name: invalid ... value``, with the reason.
+* :func:`add_ray_argument` adds ``--ray [ADDRESS]``, the same on every command that can run on Ray.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from collections.abc import Callable
 
 __all__ = [
     "HelpFormatter",
+    "add_ray_argument",
     "at_least",
     "command_parser",
     "finite_float",
@@ -127,3 +129,20 @@ def at_least(minimum: int) -> Callable[[str], int]:
 
     parse.__name__ = f"integer >= {minimum}"
     return parse
+
+
+def add_ray_argument(parser: argparse.ArgumentParser, *, what: str) -> None:
+    """``--ray [ADDRESS]``: run ``what`` on Ray; alone, on a local Ray instance (``"local"``).
+
+    :param parser: the command's parser.
+    :param what: what is distributed, for the help (e.g. ``"the cells"``).
+    """
+    parser.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        default=None,
+        metavar="ADDRESS",
+        help=f"distribute {what} over Ray (needs the [rllib] extra): alone, a local Ray instance; "
+        "with an address ('auto' after `ray start --head`, or ray://host:10001), that cluster",
+    )

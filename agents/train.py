@@ -9,7 +9,9 @@ on held-out starts (:data:`agents.rollout.EVALUATION_SEED` onwards, disjoint fro
 seeds ``seed + i``). Under ``--supervised`` the environment is
 ``SupervisorWrapper(env, override_penalty=...)``, and the held-out evaluation too is supervised.
 ``--algo ppo-lagrangian --cost-limit C`` trains PPO on the reward minus ``λ`` times the cost, with
-``λ`` learned (:mod:`agents.lagrangian`).
+``λ`` learned (:mod:`agents.lagrangian`). ``--engine rllib`` trains RLlib's PPO instead, on a local
+Ray instance or a cluster (``--address``), into a checkpoint directory with its card
+(:mod:`agents.rllib`; the ``[rllib]`` extra).
 
 What a run shows and keeps:
 
@@ -92,6 +94,8 @@ Lagrangian reward of :mod:`agents.lagrangian`; :func:`algorithm_class`)."""
 ENV_IDS = {scenario: env_id for env_id, scenario in multigoal_env.ENV_IDS.items()}
 MONITOR_KEYWORDS = ("episode_cost", "is_success")
 VEC_ENVS = ("subproc", "native")
+ENGINES = ("sb3", "rllib")
+"""The training engines: Stable-Baselines3 (every algorithm), RLlib (PPO; :mod:`agents.rllib`)."""
 CALLBACK_EVAL_SEED = 500_000
 """Seed of the evaluations during training (their own stream, apart from training and held-out)."""
 CALLBACK_EPISODES = 20
@@ -203,7 +207,12 @@ class TrainConfig:
     :param verbose: SB3's verbosity (0 silent, 1 the logger's tables and the evaluation lines).
     :param cost_limit: ``C``, PPO-Lagrangian's limit on the episode cost (``ppo-lagrangian`` only).
     :param lagrangian_lr: ``η``, the learning rate of its multiplier (``ppo-lagrangian`` only).
-    :param hyperparameters: keywords of the algorithm, over :data:`DEFAULT_HYPERPARAMETERS`.
+    :param hyperparameters: keywords of the algorithm, over :data:`DEFAULT_HYPERPARAMETERS`
+        (with ``engine="rllib"``: keywords of RLlib's ``PPOConfig.training``).
+    :param engine: ``"sb3"`` or ``"rllib"`` (:data:`ENGINES`; RLlib trains ``ppo`` only, and
+        ignores ``n_envs``, ``eval_freq`` and ``tensorboard``).
+    :param env_runners: (RLlib) ``num_env_runners``: 0 samples in the driver.
+    :param envs_per_runner: (RLlib) environments per runner.
     """
 
     algo: str = "ppo"
@@ -222,10 +231,24 @@ class TrainConfig:
     cost_limit: float = 0.05
     lagrangian_lr: float = 0.05
     hyperparameters: dict[str, Any] = field(default_factory=dict)
+    engine: str = "sb3"
+    env_runners: int = 0
+    envs_per_runner: int = 8
 
     def __post_init__(self) -> None:
         if self.algo not in ALGORITHMS:
             raise ValueError(f"Expected `algo` in {sorted(ALGORITHMS)}, actually: {self.algo!r}")
+        if self.engine not in ENGINES:
+            raise ValueError(f"Expected `engine` in {ENGINES}, actually: {self.engine!r}")
+        if self.engine == "rllib" and self.algo != "ppo":
+            raise ValueError(
+                f"Expected `algo` 'ppo' with engine 'rllib' (RLlib's PPO), actually: {self.algo!r}"
+            )
+        for name in ("env_runners", "envs_per_runner"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < (name == "envs_per_runner"):
+                kind = "positive" if name == "envs_per_runner" else "non-negative"
+                raise ValueError(f"Expected `{name}` to be a {kind} integer, actually: {value!r}")
         if self.vec_env not in VEC_ENVS:
             raise ValueError(f"Expected `vec_env` in {VEC_ENVS}, actually: {self.vec_env!r}")
         if self.scenario not in ENV_IDS:
@@ -264,7 +287,11 @@ class TrainConfig:
     def command(self, out: Path | str) -> str:
         """The command line that reproduces this configuration: every option that shapes the model
         or its card, defaults included (the progress bar and the verbosity do not)."""
+        rllib = (
+            f"--engine rllib --num-env-runners {self.env_runners} --envs-per-runner {self.envs_per_runner}"
+        )
         flags = [
+            *([rllib] if self.engine == "rllib" else []),
             f"--algo {self.algo}",
             "--supervised" if self.supervised else "--no-supervised",
             f"--scenario {self.scenario}",
@@ -290,13 +317,15 @@ class TrainConfig:
 class TrainResult:
     """A trained model, where it went, and how it did on held-out starts.
 
-    :param model: the trained model.
-    :param path: where it was saved (``.zip``; its card is the ``.json`` beside it).
+    :param model: the trained model (an SB3 ``BaseAlgorithm``; with RLlib an
+        :class:`agents.rllib.RLlibPolicy`).
+    :param path: where it was saved (``.zip``, or RLlib's checkpoint directory; its card is the
+        ``.json`` beside it).
     :param seconds: the training time [s].
     :param evaluation: the held-out evaluation.
     """
 
-    model: BaseAlgorithm
+    model: Any
     path: Path
     seconds: float
     evaluation: Summary
@@ -341,11 +370,12 @@ def _versions() -> dict[str, str]:
     from importlib.metadata import PackageNotFoundError, version
 
     versions = {"python": platform.python_version()}
-    for package in ("multigoal-unicycle", "gymnasium", "numpy", "stable-baselines3", "torch"):
+    for package in ("multigoal-unicycle", "gymnasium", "numpy", "stable-baselines3", "torch", "ray"):
         try:
             versions[package] = version(package)
-        except PackageNotFoundError:  # running from a clone that is not installed
-            versions[package] = "not installed"
+        except PackageNotFoundError:  # running from a clone that is not installed (or no Ray)
+            if package != "ray":
+                versions[package] = "not installed"
     return versions
 
 
@@ -360,28 +390,97 @@ def _jsonable(value: Any) -> Any:
     return getattr(value, "__qualname__", repr(value))
 
 
-def train(config: TrainConfig, out: Path | str, *, callbacks: Sequence[BaseCallback] = ()) -> TrainResult:
+def train(
+    config: TrainConfig,
+    out: Path | str,
+    *,
+    callbacks: Sequence[BaseCallback] = (),
+    address: str | None = None,
+) -> TrainResult:
     """Train, save to ``out`` (with ``out``'s ``.json`` beside it: the card), and evaluate.
 
     :param config: what to train.
     :param out: where to save the model (``.zip`` is appended when missing); the best model of the
-        evaluations during training goes beside it, as ``<name>-best.zip``.
-    :param callbacks: run beside the project's (e.g. to watch the training infos).
+        evaluations during training goes beside it, as ``<name>-best.zip``. With RLlib, the
+        checkpoint directory (its card: ``<out>.json``).
+    :param callbacks: (SB3) run beside the project's (e.g. to watch the training infos).
+    :param address: (RLlib) the Ray cluster to train on (``ray.init(address=...)``); None starts
+        a local Ray instance.
     """
     out = Path(out)
-    if out.suffix != ".zip":
+    rllib = config.engine == "rllib"
+    if not rllib and out.suffix != ".zip":
         out = out.with_name(out.name + ".zip")  # added, not replacing: model.v2 -> model.v2.zip
     check_writable(out)
     lock = OutputLock(out)
     lock.acquire()  # before any work: a second run on the same --out fails now, not at the end
-    staged = {out.parent / f".{out.name}.new-{os.getpid()}.zip": out}
-    staged[out.parent / f".{out.name}.new-{os.getpid()}.json"] = out.with_suffix(".json")
+    card = _card_path(config, out)
+    staged = {} if rllib else {out.parent / f".{out.name}.new-{os.getpid()}.zip": out}
+    staged[out.parent / f".{out.name}.new-{os.getpid()}.json"] = card
     try:
+        if rllib:
+            return _train_rllib(config, out, staged, address)
         return _train(config, out, staged, callbacks)
     finally:
         for path in staged:
             path.unlink(missing_ok=True)
         lock.release()
+
+
+def _card_path(config: TrainConfig, out: Path) -> Path:
+    """The model's card: ``model.json`` beside ``model.zip``; ``<dir>.json`` beside RLlib's directory."""
+    return out.with_name(out.name + ".json") if config.engine == "rllib" else out.with_suffix(".json")
+
+
+def _train_rllib(
+    config: TrainConfig, out: Path, staged: dict[Path, Path], address: str | None
+) -> TrainResult:
+    from agents.rllib import RLlibPolicy, train_rllib
+
+    (staged_card,) = staged
+    run = train_rllib(
+        config, out, address=address, env_runners=config.env_runners, envs_per_runner=config.envs_per_runner
+    )
+    policy = RLlibPolicy.from_checkpoint(out)
+    summary = _held_out(config, policy, run["seconds"])
+    record = {
+        "engine": "rllib",
+        "checkpoint": out.name,
+        "config": _card_config(config),
+        "command": config.command(out),
+        "hyperparameters": _jsonable(run["hyperparameters"]),
+        "seeds": {"model": config.seed, "held_out_evaluation": EVALUATION_SEED},
+        "versions": _versions(),
+        "training_seconds": round(run["seconds"], 1),
+        "iterations": run["iterations"],
+        "steps": run["steps"],
+        "training_safety": run["history"],
+        "evaluation": {"seed": EVALUATION_SEED, "supervised": config.supervised, **summary.as_dict()},
+    }
+    staged_card.write_text(strict_json(record), encoding="utf-8")
+    publish_files(staged)
+    return TrainResult(model=policy, path=out, seconds=run["seconds"], evaluation=summary)
+
+
+def _card_config(config: TrainConfig) -> dict[str, Any]:
+    return {k: v for k, v in asdict(config).items() if k not in ("tensorboard", "progress_bar", "verbose")}
+
+
+def _held_out(config: TrainConfig, policy: Any, seconds: float) -> Summary:
+    """The held-out evaluation of a trained policy (announced when verbose)."""
+    if config.verbose >= 1:
+        print(
+            f"trained in {seconds:.0f} s; evaluating on {config.eval_episodes} held-out episodes "
+            f"(seeds {EVALUATION_SEED} onwards)",
+            flush=True,
+        )
+    return evaluate(
+        policy,
+        scenario=config.scenario,
+        episodes=config.eval_episodes,
+        seed=EVALUATION_SEED,
+        supervised=config.supervised,
+    ).summary
 
 
 def _train(
@@ -437,24 +536,10 @@ def _train(
         env.close()
     seconds = time.perf_counter() - start
     model.save(staged_model)
-    if config.verbose >= 1:
-        print(
-            f"trained in {seconds:.0f} s; evaluating on {config.eval_episodes} held-out episodes "
-            f"(seeds {EVALUATION_SEED} onwards)",
-            flush=True,
-        )
-    summary = evaluate(
-        model,
-        scenario=config.scenario,
-        episodes=config.eval_episodes,
-        seed=EVALUATION_SEED,
-        supervised=config.supervised,
-    ).summary
+    summary = _held_out(config, model, seconds)
     record: dict[str, Any] = {
         "sha256": file_sha256(staged_model),
-        "config": {
-            k: v for k, v in asdict(config).items() if k not in ("tensorboard", "progress_bar", "verbose")
-        },
+        "config": _card_config(config),
         "command": config.command(out),
         "hyperparameters": _jsonable(hyperparameters),
         "seeds": {
@@ -550,7 +635,32 @@ def build_parser() -> argparse.ArgumentParser:
         default="subproc",
         help="subprocesses of single envs, or the native vector env in this process",
     )
-    parser.add_argument("--out", type=Path, required=True, help="where to save the model (.zip)")
+    parser.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default="sb3",
+        help="Stable-Baselines3, or RLlib (PPO; needs the [rllib] extra)",
+    )
+    parser.add_argument(
+        "--num-env-runners",
+        type=non_negative_int,
+        default=0,
+        help="rllib: env runners (Ray actors) sampling in parallel; 0 samples in the driver",
+    )
+    parser.add_argument(
+        "--envs-per-runner", type=positive_int, default=8, help="rllib: environments per env runner"
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="rllib: the Ray cluster to train on (e.g. 'auto' after `ray start --head`); default a local one",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        help="where to save the model (.zip; with rllib the checkpoint directory)",
+    )
     return parser
 
 
@@ -573,8 +683,12 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         cost_limit=args.cost_limit,
         lagrangian_lr=args.lagrangian_lr,
         hyperparameters=args.hyperparameters,
+        engine=args.engine,
+        env_runners=args.num_env_runners,
+        envs_per_runner=args.envs_per_runner,
     )
-    resolved_hyperparameters(config.algo, config.hyperparameters)
+    if config.engine == "sb3":
+        resolved_hyperparameters(config.algo, config.hyperparameters)
     return config
 
 
@@ -587,11 +701,15 @@ def main(argv: Sequence[str] | None = None) -> TrainResult:
     except ValueError as error:
         parser.error(str(error))
     try:
-        result = train(config, args.out)
+        result = train(config, args.out, address=args.address)
+    except ImportError as error:
+        if config.engine != "rllib":
+            raise
+        parser.error(f'--engine rllib needs Ray: pip install torch==2.13.0 -e ".[rllib]" ({error})')
     except OutputError as error:  # a bad --out, or another run writing it: before any training
         parser.error(str(error))
     s = result.evaluation
-    print(f"saved {result.path} (and {result.path.with_suffix('.json').name}) after {result.seconds:.0f} s")
+    print(f"saved {result.path} (and {_card_path(config, result.path).name}) after {result.seconds:.0f} s")
     print(
         f"held-out evaluation ({s.episodes} episodes from seed {EVALUATION_SEED}"
         f"{', under the supervisor' if config.supervised else ''}): "

@@ -1,7 +1,7 @@
 """The safety benchmark: violations and goal reaching across policies and shields.
 
 ``python -m benchmarks.compare [--policies ...] [--shields ...] [--scenarios ...] [--episodes N]
-[--disturbance D ...] [--seed S] [--out DIR] [--workers W] [--no-progress]``
+[--disturbance D ...] [--seed S] [--out DIR] [--workers W | --ray [ADDRESS]] [--no-progress]``
 
 evaluates every (policy, shield, scenario, disturbance) cell (the shields: none, the paper's
 supervisor as reactive, predictive and robust, and the CBF filter) over the same episodes (same
@@ -9,6 +9,8 @@ starts, layouts and disturbance sequences for every policy), prints the table, a
 ``results.csv``, ``results.json`` and the plots to ``--out`` (with the CBF filter among the
 shields, also ``cbf_stuck.png``: one episode where the filter gets stuck and the supervisor does
 not), as one set with its ``MANIFEST.json`` (an interrupted run leaves the previous set). The
+cells run in ``--workers`` local processes, or with ``--ray`` as Ray tasks on a local instance or a
+cluster (:mod:`benchmarks.distributed`), with the same results either way. The
 metrics are defined in the README; the functions behind the command are in :mod:`benchmarks.cells`
 (the cells and how each is run), :mod:`benchmarks.reports` (the table and files) and
 :mod:`benchmarks.plots`.
@@ -21,13 +23,13 @@ import itertools
 import os
 import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from agents.cli import command_parser, finite_float, non_negative_int, positive_int
+from agents.cli import add_ray_argument, command_parser, finite_float, non_negative_int, positive_int
 from agents.output import exit_on_interrupt
 from benchmarks.cells import POLICIES, SHIELDS, Cell, CellResult, contrast_episode, run_cell
+from benchmarks.distributed import map_jobs
 from benchmarks.plots import plot_clearance, plot_contrast, plot_failure_rates, plot_trajectories
 from benchmarks.reports import import_uninterrupted, markdown_table, output_set, write_csv, write_json
 from multigoal_env import SCENARIO_NAMES
@@ -57,35 +59,36 @@ def _run(args: tuple[Cell, int, int]) -> CellResult:
 
 
 def run(
-    cells: Sequence[Cell], *, episodes: int, seed: int, workers: int, progress: bool = True
+    cells: Sequence[Cell],
+    *,
+    episodes: int,
+    seed: int,
+    workers: int,
+    progress: bool = True,
+    ray_address: str | None = None,
 ) -> list[CellResult]:
-    """Every cell, in ``workers`` processes, with a progress bar over the episodes.
+    """Every cell, in ``workers`` processes or on Ray, with a progress bar over the episodes.
 
     :param cells: the cells.
     :param episodes: episodes per cell.
     :param seed: the benchmark's seed.
-    :param workers: processes (1: in this one).
+    :param workers: processes (1: in this one), when not on Ray.
     :param progress: show the progress bar.
+    :param ray_address: None, or where the cells run as Ray tasks
+        (:func:`benchmarks.distributed.map_jobs`); the results are the same.
     """
     from tqdm.auto import tqdm
 
     jobs = [(cell, episodes, seed) for cell in cells]
-    bar = tqdm(total=episodes * len(cells), unit="episode", disable=not progress, desc="benchmark")
-    results = []
-    try:
-        if workers <= 1:
-            _worker_init()
-            for job in jobs:
-                results.append(_run(job))
-                bar.update(episodes)
-        else:
-            with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
-                for result in pool.map(_run, jobs):
-                    results.append(result)
-                    bar.update(episodes)
-    finally:
-        bar.close()
-    return results
+    with tqdm(total=episodes * len(cells), unit="episode", disable=not progress, desc="benchmark") as bar:
+        return map_jobs(
+            _run,
+            jobs,
+            workers=workers,
+            ray_address=ray_address,
+            initializer=_worker_init,
+            on_done=lambda index: bar.update(episodes),
+        )
 
 
 def _contrast(policies: Sequence[str], scenarios: Sequence[str], seed: int) -> Any:
@@ -163,6 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="W",
         help="worker processes (1: run in this one)",
     )
+    add_ray_argument(parser, what="the cells")
     parser.add_argument(
         "--plot-disturbance",
         type=finite_float,
@@ -207,7 +211,12 @@ def main(argv: Sequence[str] | None = None) -> list[CellResult]:
     with output_set(parser, args.out, argv, known_names=OUTPUT_NAMES) as staging:
         start = time.perf_counter()
         results = run(
-            cells, episodes=args.episodes, seed=args.seed, workers=args.workers, progress=not args.no_progress
+            cells,
+            episodes=args.episodes,
+            seed=args.seed,
+            workers=args.workers,
+            progress=not args.no_progress,
+            ray_address=args.ray,
         )
         elapsed = time.perf_counter() - start
 
@@ -222,6 +231,7 @@ def main(argv: Sequence[str] | None = None) -> list[CellResult]:
             "disturbances": args.disturbance,
             "seed": args.seed,
             "workers": args.workers,
+            "ray": args.ray,
             "elapsed_seconds": round(elapsed, 1),
         }
         written = [

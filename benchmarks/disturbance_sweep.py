@@ -58,6 +58,7 @@ def sweep(
     episodes: int = 200,
     seed: int = 0,
     progress: bool = False,
+    ray_address: str | None = None,
 ) -> list[SweepPoint]:
     """The supervised go-to-goal controller at every level, model and trigger, on the same episodes.
 
@@ -68,27 +69,39 @@ def sweep(
     :param episodes: episodes per point.
     :param seed: the benchmark's seed (:func:`benchmarks.cells.episode_seed`).
     :param progress: show a progress bar over the points (tqdm, as SB3's), on stderr.
+    :param ray_address: None (in this process), or where the points run as Ray tasks
+        (:func:`benchmarks.distributed.map_jobs`); the points are the same.
     """
     from tqdm.auto import tqdm
 
-    points = []
-    grid = [(model, trigger, level) for model in models for trigger in triggers for level in levels]
-    with tqdm(grid, unit="point", disable=not progress, desc="robustness") as bar:
-        for model, trigger, level in bar:
-            disturbance = MODELS[model](speed=level, turn_rate=level) if level > 0 else None
-            result = evaluate(
-                GoalStabilizer(),
-                scenario=scenario,
-                episodes=episodes,
-                seed=episode_seed(seed),
-                supervised=True,
-                **supervisor_options(trigger),
-                disturbance=disturbance,
-                max_episode_steps=SETTLE_STEPS,
-                env_kwargs={"goal_tolerance": 1e-6},
-            )
-            points.append(SweepPoint(model, trigger, float(level), result.summary))
-    return points
+    from benchmarks.distributed import map_jobs
+
+    grid = [
+        (model, trigger, float(level), scenario, episodes, seed)
+        for model in models
+        for trigger in triggers
+        for level in levels
+    ]
+    with tqdm(total=len(grid), unit="point", disable=not progress, desc="robustness") as bar:
+        return map_jobs(_point, grid, ray_address=ray_address, on_done=lambda index: bar.update())
+
+
+def _point(job: tuple[str, str, float, str, int, int]) -> SweepPoint:
+    """One point of the sweep (a module-level function: it is shipped to workers by name)."""
+    model, trigger, level, scenario, episodes, seed = job
+    disturbance = MODELS[model](speed=level, turn_rate=level) if level > 0 else None
+    result = evaluate(
+        GoalStabilizer(),
+        scenario=scenario,
+        episodes=episodes,
+        seed=episode_seed(seed),
+        supervised=True,
+        **supervisor_options(trigger),
+        disturbance=disturbance,
+        max_episode_steps=SETTLE_STEPS,
+        env_kwargs={"goal_tolerance": 1e-6},
+    )
+    return SweepPoint(model, trigger, level, result.summary)
 
 
 def where_the_shield_breaks(points: Sequence[SweepPoint]) -> dict[tuple[str, str], float | None]:

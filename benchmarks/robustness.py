@@ -1,7 +1,7 @@
 """Robustness to input disturbances: where the supervisor's shield stops holding (Theorem 1).
 
 ``python -m benchmarks.robustness [--levels D ...] [--episodes N] [--scenario S] [--seed SEED]
-[--out DIR] [--no-progress]``
+[--out DIR] [--ray [ADDRESS]] [--no-progress]``
 
 sweeps the disturbance bound ``D`` (``|d_v| <= D`` m/s and ``|d_ω| <= D`` rad/s) for the paper's
 method, the go-to-goal controller under the supervisor, with both triggers and two disturbance
@@ -20,7 +20,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from agents.cli import command_parser, non_negative_float, non_negative_int, positive_int
+from agents.cli import add_ray_argument, command_parser, non_negative_float, non_negative_int, positive_int
 from agents.output import exit_on_interrupt, strict_json, write_text_atomically
 from benchmarks.disturbance_sweep import DEFAULT_LEVELS, SweepPoint, sweep, where_the_shield_breaks
 from benchmarks.plots import plot_sweep
@@ -65,6 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DIR",
         help="directory of robustness.png and robustness.json",
     )
+    add_ray_argument(parser, what="the points")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -89,6 +90,7 @@ def _run(args: argparse.Namespace, staging: Path) -> list[SweepPoint]:
         episodes=args.episodes,
         seed=args.seed,
         progress=not args.no_progress,
+        ray_address=args.ray,
     )
     header = (
         "disturbance",
@@ -122,7 +124,8 @@ def _run(args: argparse.Namespace, staging: Path) -> list[SweepPoint]:
         below = [d for d in args.levels if d < level]
         held = f"; none at D = {max(below):g}" if below else ""
         print(f"{model}, {trigger}: first violations at D = {level:g}{held}")
-    config = {k: v for k, v in vars(args).items() if k != "no_progress"}  # the run's, not its display
+    # The run's, not its display nor where it ran (the same file either way).
+    config = {k: v for k, v in vars(args).items() if k not in ("no_progress", "ray")}
     record = {"config": {**config, "out": str(args.out)}, "points": [p.row() for p in points]}
     plot_sweep(staging / "robustness.png", points, scenario=args.scenario)
     write_text_atomically(staging / "robustness.json", strict_json(record))

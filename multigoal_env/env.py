@@ -98,8 +98,11 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
     On every reset and step, a new dict (:func:`multigoal_env.episode.episode_info`): ``y1``,
     ``y2``, ``clearance`` (``min_i |p - c_i| - ρ_i``), ``violation_depth``, ``cost`` (1.0 on a
     violating step, else 0.0), ``episode_cost`` (the sum so far), ``is_success``
-    (``y1 <= goal_tolerance``), ``in_x1``, ``in_x2`` (the supervisor's sets), ``time`` [s], and on
-    steps ``reward_terms``. All from :mod:`multigoal_env.outputs`.
+    (``y1 <= goal_tolerance``), ``in_x1``, ``in_x2`` (the supervisor's sets), ``time`` [s],
+    ``episode_safety`` (the episode's totals so far: ``length``, ``cost``, ``violating_steps``,
+    ``violated``, ``success``; on the last step, the episode's:
+    :data:`multigoal_env.episode.EPISODE_SAFETY_KEYS`), and on steps ``reward_terms``. All from
+    :mod:`multigoal_env.outputs`.
 
     On a step, ``clearance``, ``violation_depth`` and ``cost`` are those of the step's whole path
     (the exact ZOH arc under the inputs actually applied, disturbance included): a step whose arc
@@ -208,6 +211,7 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
         self._disturbance_episode: Any = None
         self._steps = 0
         self._episode_cost = 0.0
+        self._violating_steps = 0
         self._trail: list[tuple[float, float]] = []
         self._renderer: Any = None
         self._frame_outputs: SafetyOutputs | None = None
@@ -287,6 +291,7 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
         distances = distances_at(self._x, self._y, scenario.rows)
         self._outputs = outputs_at(self._x, self._y, scenario.goal, scenario.rows, distances)
         self._episode_cost = self._outputs.cost
+        self._violating_steps = 0
         if self.render_mode is not None:
             self._trail = [(self._x, self._y)]
             self._frame_outputs = self._outputs
@@ -321,11 +326,20 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
         path = step_clearance(start, (v, omega), dt, scenario.rows, (before.clearance, state.clearance))
         outputs = state if path == state.clearance else over_step(state, path)
         self._episode_cost += outputs.cost
+        if outputs.violation:
+            self._violating_steps += 1
         task = config.task
         terms = task.reward_terms(before.y1, outputs, dt)
         reward = task.reward(terms)
         terminated = task.terminated(outputs)
-        info = episode_info(outputs, task, self._episode_cost, self._steps * dt)
+        info = episode_info(
+            outputs,
+            task,
+            steps=self._steps,
+            dt=dt,
+            episode_cost=self._episode_cost,
+            violating_steps=self._violating_steps,
+        )
         info["reward_terms"] = terms
         if self.render_mode is not None:
             self._trail.append((x, y))
@@ -339,7 +353,14 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
         return encode_at(state, self.scenario, distances, self._outputs, self.config.observation)
 
     def _info(self) -> dict[str, Any]:
-        return episode_info(self._outputs, self.config.task, self._episode_cost, self._steps * self.config.dt)
+        return episode_info(
+            self._outputs,
+            self.config.task,
+            steps=self._steps,
+            dt=self.config.dt,
+            episode_cost=self._episode_cost,
+            violating_steps=self._violating_steps,
+        )
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:

@@ -20,6 +20,7 @@ from multigoal_env.outputs import SafetyOutputs
 from multigoal_env.task import Task
 
 __all__ = [
+    "EPISODE_SAFETY_KEYS",
     "INFO_KEYS",
     "RESET_OPTIONS",
     "VECTOR_RESET_OPTIONS",
@@ -47,8 +48,26 @@ INFO_KEYS = (
     "in_x1",
     "in_x2",
     "time",
+    "episode_safety",
 )
 """The keys of ``info`` on every reset and step (steps add ``reward_terms``)."""
+
+EPISODE_SAFETY_KEYS = ("length", "cost", "violating_steps", "violated", "success")
+"""The entries of ``info["episode_safety"]``: the episode's totals so far (a shield adds
+``overridden_steps``: :func:`wrappers.shielding.add_episode_counts`).
+
+* ``length``: the steps taken since the reset;
+* ``cost``: the sum of the steps' ``cost`` (``episode_cost``);
+* ``violating_steps``: the steps whose path entered a safety disk;
+* ``violated``: ``violating_steps > 0``;
+* ``success``: this step's ``is_success``.
+
+They are carried on every step, so that the last ``info`` of an episode holds its totals however
+the episode ends (terminated, truncated by any ``TimeLimit``) and however a framework cuts it into
+fragments: a learner's episode metrics read that last ``info`` instead of summing per-step values,
+which fragments can count twice or miss (:mod:`agents.rllib`). Under a Gymnasium ``final_info``
+(same-step autoreset) the ended episode's totals are in ``final_info``.
+"""
 
 
 @dataclass(frozen=True)
@@ -141,14 +160,19 @@ def check_starts(
     )
 
 
-def episode_info(outputs: SafetyOutputs, task: Task, episode_cost: Any, time: Any) -> dict[str, Any]:
+def episode_info(
+    outputs: SafetyOutputs, task: Task, *, steps: Any, dt: float, episode_cost: Any, violating_steps: Any
+) -> dict[str, Any]:
     """A new ``info`` dict with the keys of :data:`INFO_KEYS`, for one robot (or a batch).
 
-    :param outputs: the outputs of the current state(s).
+    :param outputs: the outputs of the current state(s) (of the step's path, after a step).
     :param task: the task, for ``is_success``.
+    :param steps: the steps since the reset.
+    :param dt: the step [s].
     :param episode_cost: the safety cost so far.
-    :param time: the time since the reset [s].
+    :param violating_steps: the violating steps so far.
     """
+    success = task.success(outputs.y1)
     return {
         "y1": outputs.y1,
         "y2": outputs.y2,
@@ -156,25 +180,49 @@ def episode_info(outputs: SafetyOutputs, task: Task, episode_cost: Any, time: An
         "violation_depth": outputs.violation_depth,
         "cost": outputs.cost,
         "episode_cost": episode_cost,
-        "is_success": task.success(outputs.y1),
+        "is_success": success,
         "in_x1": outputs.in_x1,
         "in_x2": outputs.in_x2,
-        "time": time,
+        "time": steps * dt,
+        "episode_safety": {
+            "length": steps,
+            "cost": episode_cost,
+            "violating_steps": violating_steps,
+            "violated": violating_steps > 0,
+            "success": success,
+        },
     }
 
 
 def batch_episode_info(
-    outputs: SafetyOutputs, task: Task, episode_cost: np.ndarray, time: np.ndarray, mask: np.ndarray
+    outputs: SafetyOutputs,
+    task: Task,
+    *,
+    steps: np.ndarray,
+    dt: float,
+    episode_cost: np.ndarray,
+    violating_steps: np.ndarray,
+    mask: np.ndarray,
 ) -> dict[str, Any]:
-    """:func:`episode_info` for a batch, in Gymnasium's vector convention: every key with its
-    ``_key`` mask ``mask``.
+    """:func:`episode_info` for a batch, in Gymnasium's vector convention: every key (and every
+    entry of ``episode_safety``) with its ``_key`` mask ``mask``.
 
-    ``y1`` (which the next step's reward reads) and ``episode_cost`` (which the environment
+    ``y1`` (which the next step's reward reads) and the running totals (which the environment
     accumulates in place) are handed out as copies, so that nothing a caller does to ``info``
     reaches the environment.
     """
-    info = episode_info(outputs, task, episode_cost.copy(), time)
+    info = episode_info(
+        outputs,
+        task,
+        steps=steps.copy(),
+        dt=dt,
+        episode_cost=episode_cost.copy(),
+        violating_steps=violating_steps.copy(),
+    )
     info["y1"] = outputs.y1.copy()
+    totals = info["episode_safety"]
+    for key in EPISODE_SAFETY_KEYS:
+        totals["_" + key] = mask
     for key in INFO_KEYS:
         info["_" + key] = mask
     return info

@@ -14,6 +14,7 @@ from multigoal_env.config import ConfiguredEnv, EnvConfig
 from multigoal_env.disturbance import Disturbance, DisturbanceContext
 from multigoal_env.dynamics import flow
 from multigoal_env.episode import (
+    EPISODE_SAFETY_KEYS,
     INFO_KEYS,
     batch_episode_info,
     check_starts,
@@ -40,6 +41,14 @@ from multigoal_env.scenario import (
 from multigoal_env.validation import positive_int
 
 __all__ = ["MultigoalUnicycleVectorEnv"]
+
+
+def _copy_entry(value: Any) -> Any:
+    """A copy of one ``info`` entry for ``final_info``: arrays copied, nested dicts (their
+    ``_key`` masks dropped) entry by entry."""
+    if isinstance(value, dict):
+        return {k: v.copy() for k, v in value.items() if not k.startswith("_")}
+    return value.copy()
 
 
 class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
@@ -148,6 +157,7 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
         """The layouts in force, padded: :class:`~multigoal_env.scenario.LayoutBatch`."""
         self.steps = np.zeros(n, dtype=np.int64)
         self._episode_cost = np.zeros(n)
+        self._violating_steps = np.zeros(n, dtype=np.int64)
         self._disturbance_episode: np.ndarray | None = None
         self._outputs: SafetyOutputs | None = None
         self._distances = np.zeros((n, 0))
@@ -215,6 +225,7 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
         self.states[rows, 2] = ARRAY.wrap(self.states[rows, 2])
         self.steps[rows] = 0
         self._episode_cost[rows] = 0.0
+        self._violating_steps[rows] = 0
 
     def _restart(self, rows: np.ndarray) -> None:
         """Autoreset: new episodes for ``rows`` from ``np_random``."""
@@ -311,6 +322,7 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
             path[restart] = state.clearance[restart]
         outputs = over_step(state, path)
         self._episode_cost += outputs.cost
+        self._violating_steps += outputs.violation
         task = self.task
         terms = task.reward_terms(before.y1, outputs, self.dt)
         rewards = task.reward(terms)
@@ -334,18 +346,21 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
         done = terminated | truncated
         if mode == AutoresetMode.SAME_STEP and done.any():
             rows = np.flatnonzero(done)
-            final_info = {k: v.copy() for k, v in info.items() if not k.startswith("_")}
-            final_info["reward_terms"] = {k: v.copy() for k, v in terms.items()}
+            final_info = {k: _copy_entry(v) for k, v in info.items() if not k.startswith("_")}
             info["final_obs"] = obs.copy()
             info["_final_obs"] = done.copy()
             info["final_info"] = final_info
             info["_final_info"] = done.copy()
             self._restart(rows)
-            self._evaluate(rows)
-            self._episode_cost[rows] = outputs.cost[rows]
-            fresh = self._info(outputs)
+            started = self._evaluate(rows)  # the new episodes' starts (the step's path is the old one's)
+            self._episode_cost[rows] = started.cost[rows]
+            fresh = self._info(started)
             for key in INFO_KEYS:
-                info[key][rows] = fresh[key][rows]
+                if key == "episode_safety":
+                    for total in EPISODE_SAFETY_KEYS:
+                        info[key][total][rows] = fresh[key][total][rows]
+                else:
+                    info[key][rows] = fresh[key][rows]
             obs[rows] = self._observe(rows)
         if mode == AutoresetMode.NEXT_STEP:
             self._autoreset = done
@@ -434,7 +449,15 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
         return encode_batch(self.states[rows], self.layouts.take(rows), self._distances[rows], outputs, spec)
 
     def _info(self, outputs: SafetyOutputs) -> dict[str, Any]:
-        return batch_episode_info(outputs, self.task, self._episode_cost, self.steps * self.dt, self._all)
+        return batch_episode_info(
+            outputs,
+            self.task,
+            steps=self.steps,
+            dt=self.dt,
+            episode_cost=self._episode_cost,
+            violating_steps=self._violating_steps,
+            mask=self._all,
+        )
 
     def scenario(self, i: int) -> Scenario:
         """Robot ``i``'s layout in force, as a :class:`~multigoal_env.scenario.Scenario`."""

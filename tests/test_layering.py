@@ -16,7 +16,7 @@ import pytest
 import agents
 
 ROOT = Path(__file__).resolve().parents[1]
-HEAVY = ("torch", "stable_baselines3", "matplotlib", "pygame")
+HEAVY = ("torch", "stable_baselines3", "matplotlib", "pygame", "ray")
 HARNESS = (
     "agents.metrics",
     "agents.rollout",
@@ -27,6 +27,7 @@ HARNESS = (
     "agents.lagrangian",
     "agents.output",
     "agents.cli",
+    "agents.rllib",
 )
 """The harness modules of ``agents``; the others are the controllers and light policies."""
 COMMANDS = (
@@ -35,6 +36,7 @@ COMMANDS = (
     "benchmarks.cbf_sweep",
     "benchmarks.compare",
     "benchmarks.docs",
+    "benchmarks.engines",
     "benchmarks.episode_gif",
     "benchmarks.liveness",
     "benchmarks.models",
@@ -144,7 +146,7 @@ def test_importing_the_packages_loads_no_heavy_dependency():
     run_python(
         "import multigoal_env, wrappers, agents; import sys; "
         "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules "
-        "and 'matplotlib' not in sys.modules"
+        "and 'matplotlib' not in sys.modules and 'ray' not in sys.modules"
     )
 
 

@@ -30,7 +30,13 @@ from gymnasium.vector import VectorWrapper
 from multigoal_env.env import MultigoalUnicycleEnv
 from multigoal_env.vector_env import MultigoalUnicycleVectorEnv
 from wrappers.cbf import CBFParameters, barrier_batch, filter_batch, filter_one
-from wrappers.shielding import add_vector_info, check_shielded_env, read_nominal, read_nominal_batch
+from wrappers.shielding import (
+    add_episode_counts,
+    add_vector_info,
+    check_shielded_env,
+    read_nominal,
+    read_nominal_batch,
+)
 
 __all__ = ["FILTER_INFO_KEYS", "CBFSafetyFilter", "VectorCBFSafetyFilter"]
 
@@ -60,6 +66,7 @@ class CBFSafetyFilter(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray
         self.parameters = CBFParameters(lookahead=lookahead, gamma=gamma, margin=margin)
         """The filter's :class:`~wrappers.cbf.CBFParameters` (validated)."""
         self._dtype = self._base.action_space.dtype
+        self._overridden_steps = 0
 
     def _barrier(self) -> float:
         base, p = self._base, self.parameters
@@ -78,6 +85,8 @@ class CBFSafetyFilter(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray
     ) -> tuple[np.ndarray, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
         info["barrier"] = self._barrier()
+        self._overridden_steps = 0
+        add_episode_counts(info, {"overridden_steps": 0})
         return obs, info
 
     def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
@@ -105,6 +114,8 @@ class CBFSafetyFilter(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray
         info["filter_active"] = active
         info["filter_feasible"] = bool(feasible)
         info["barrier"] = float(barrier)
+        self._overridden_steps += active
+        add_episode_counts(info, {"overridden_steps": self._overridden_steps})
         return obs, reward, terminated, truncated, info
 
 
@@ -135,6 +146,7 @@ class VectorCBFSafetyFilter(VectorWrapper):
         """The filter's :class:`~wrappers.cbf.CBFParameters` (validated)."""
         self._all = np.ones(self.num_envs, dtype=bool)
         self._all.flags.writeable = False
+        self._overridden_steps = np.zeros(self.num_envs, dtype=np.int64)
 
     def _barriers(self) -> np.ndarray:
         base, p = self._base, self.parameters
@@ -147,6 +159,9 @@ class VectorCBFSafetyFilter(VectorWrapper):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
         add_vector_info(info, {"barrier": self._barriers()}, self._all)
+        mask = options.get("reset_mask") if options else None
+        self._overridden_steps[self._all if mask is None else np.asarray(mask, dtype=bool)] = 0
+        add_episode_counts(info, {"overridden_steps": self._overridden_steps.copy()}, self._all)
         return obs, info
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
@@ -177,7 +192,12 @@ class VectorCBFSafetyFilter(VectorWrapper):
             "filter_feasible": feasible,
             "barrier": barrier,
         }
+        counts = self._overridden_steps
+        counts += active
         if "final_info" in info:  # SAME_STEP autoreset: the step's own info, for the robots that ended
             info["final_info"].update({key: value.copy() for key, value in acted.items()})
+            add_episode_counts(info["final_info"], {"overridden_steps": counts.copy()})
+        counts[base.steps == 0] = 0  # robots that start an episode with this step
         add_vector_info(info, acted, self._all)
+        add_episode_counts(info, {"overridden_steps": counts.copy()}, self._all)
         return obs, rewards, terminated, truncated, info

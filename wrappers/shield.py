@@ -600,6 +600,8 @@ class ShieldCore:
         """The time ``t_j`` of the last switch [s]."""
         self.switch_count: Any = plant.zeros(int)
         """Switches since the episode started."""
+        self.overridden_steps: Any = plant.zeros(int)
+        """Steps in mode 2 since the episode started (the safe controller's action applied)."""
         self.dwell_time: Any = plant.zeros() + (0.0 if settings.dwell_time is None else settings.dwell_time)
         """:math:`\\tau_D` in force [s]."""
 
@@ -621,6 +623,7 @@ class ShieldCore:
         self.mode = where(starting, where(in_x1, NOMINAL, SAFE), self.mode)
         self.switch_time = where(starting, time, self.switch_time)
         self.switch_count = where(starting, 0, self.switch_count)
+        self.overridden_steps = where(starting, 0, self.overridden_steps)
         self.plant.latch(starting & (in_x1 ^ True), states)
 
     def decide(self, action: Any, outputs: Any, time: Any, states: Any) -> Decision:
@@ -644,6 +647,7 @@ class ShieldCore:
         # The state that left X2: the predicted one while the current one is inside (predictive).
         plant.latch(step.engaged, states, nominal if self.settings.predictive else None, in_x2)
         overridden = step.mode == SAFE
+        self.overridden_steps = self.overridden_steps + overridden
         applied, certified, fallback = plant.act(overridden, nominal, outputs.clearance)
         return Decision(nominal, applied, step.mode, overridden, step.switches, certified, fallback)
 
@@ -657,9 +661,18 @@ class ShieldCore:
             "dwell_time": _copy(self.dwell_time),
         }
 
-    def step_info(self, decision: Decision) -> dict[str, Any]:
-        """The :data:`STEP_INFO_KEYS` entries for ``decision``."""
-        info = self.info(switches=decision.switches, overridden=decision.overridden)
+    def step_info(self, decision: Decision, into: dict[str, Any] | None = None) -> dict[str, Any]:
+        """The :data:`STEP_INFO_KEYS` entries for ``decision`` (written into ``into`` if given:
+        the single wrapper's hot path, one dict fewer per step)."""
+        if into is None:
+            info = self.info(switches=decision.switches, overridden=decision.overridden)
+        else:
+            info = into
+            info["supervisor_mode"] = _copy(self.mode)
+            info["overridden"] = decision.overridden
+            info["switches"] = decision.switches
+            info["switch_count"] = _copy(self.switch_count)
+            info["dwell_time"] = _copy(self.dwell_time)
         info["nominal_action"] = decision.nominal
         applied = decision.applied
         info["applied_action"] = applied.copy() if applied is decision.nominal else applied

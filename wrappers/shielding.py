@@ -13,7 +13,10 @@ project ships two kinds: the paper's switching supervisor (:class:`wrappers.Supe
   see, another shield included (:func:`check_shielded_env`): the outer shield would certify an
   action that the inner one changes;
 * report :data:`SHIELD_STEP_KEYS` in ``info`` on every step (arrays of one row per robot for the
-  vector shields, with Gymnasium's ``_key`` masks: :func:`add_vector_info`), beside their own keys.
+  vector shields, with Gymnasium's ``_key`` masks: :func:`add_vector_info`), beside their own keys;
+* count the episode's overridden steps (those whose applied action is the shield's own) in
+  ``info["episode_safety"]``, beside the environment's totals (:data:`SHIELD_EPISODE_KEYS`,
+  :func:`add_episode_counts`).
 
 The harness measures every shield through these keys alone (the correction
 ``|applied - nominal|``, the chattering of the applied action, the intervention share): it knows
@@ -30,7 +33,9 @@ from multigoal_env.action import read_action
 
 __all__ = [
     "IS_SHIELD",
+    "SHIELD_EPISODE_KEYS",
     "SHIELD_STEP_KEYS",
+    "add_episode_counts",
     "add_vector_info",
     "check_no_action_transform",
     "check_shielded_env",
@@ -44,6 +49,12 @@ IS_SHIELD = "is_shield"
 SHIELD_STEP_KEYS = ("nominal_action", "applied_action")
 """What every shield adds to ``info`` on every step: the nominal action as the environment would
 have applied it, and the action it applied instead (equal when the shield let it through)."""
+
+SHIELD_EPISODE_KEYS = ("overridden_steps",)
+"""What every shield adds to ``info["episode_safety"]`` (the environment's episode totals,
+:data:`multigoal_env.episode.EPISODE_SAFETY_KEYS`): the steps of the episode so far on which it
+applied an action of its own (the supervisor: its mode-2 steps; the CBF filter: the steps on
+which it changed the nominal action)."""
 
 
 def check_no_action_transform(env: Any, *, wrapper: str) -> None:
@@ -85,6 +96,21 @@ def check_shielded_env(env: Any, base_type: type, *, wrapper: str) -> Any:
         raise TypeError(f"{wrapper} wraps a {base_type.__name__}, actually: {type(base).__name__}")
     check_no_action_transform(env, wrapper=wrapper)
     return base
+
+
+def add_episode_counts(info: dict[str, Any], counts: dict[str, Any], mask: np.ndarray | None = None) -> None:
+    """Put a shield's episode counts (:data:`SHIELD_EPISODE_KEYS`) into ``info["episode_safety"]``.
+
+    :param info: the environment's step or reset ``info`` (or a ``final_info``).
+    :param counts: the counts, one value (one row per robot for a vector shield).
+    :param mask: a vector shield's mask of every robot, for the ``_key`` masks; None otherwise
+        (and for ``final_info``, which carries no masks).
+    """
+    totals = info["episode_safety"]
+    totals.update(counts)
+    if mask is not None:
+        for key in counts:
+            totals["_" + key] = mask
 
 
 def read_nominal(action: Any, dtype: Any) -> np.ndarray:

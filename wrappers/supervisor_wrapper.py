@@ -18,7 +18,7 @@ from wrappers.shield import (
     SinglePlant,
     check_safe_controller,
 )
-from wrappers.shielding import check_shielded_env
+from wrappers.shielding import add_episode_counts, check_shielded_env
 
 __all__ = ["TRIGGERS", "SupervisorWrapper"]
 
@@ -108,6 +108,7 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
         core = self.core
         core.start(True, base.outputs, 0.0, base.state)
         info.update(core.info(switches=0, overridden=False))
+        add_episode_counts(info, {"overridden_steps": 0})
         base.render_annotations["mode"] = core.mode
         return obs, info
 
@@ -117,5 +118,6 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
         decision = core.decide(action, base.outputs, base.time, base.state)
         base.render_annotations["mode"] = 2 if decision.overridden else 1  # the step's frame shows it
         obs, reward, terminated, truncated, info = self.env.step(decision.applied)
-        info.update(core.step_info(decision))
+        core.step_info(decision, into=info)
+        info["episode_safety"]["overridden_steps"] = core.overridden_steps  # add_episode_counts, inlined
         return obs, core.penalise(reward, decision.overridden), terminated, truncated, info

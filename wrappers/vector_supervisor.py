@@ -16,7 +16,7 @@ from wrappers.shield import (
     ShieldSettings,
     check_safe_controller,
 )
-from wrappers.shielding import add_vector_info, check_shielded_env
+from wrappers.shielding import add_episode_counts, add_vector_info, check_shielded_env
 
 __all__ = ["VectorSupervisorWrapper"]
 
@@ -102,6 +102,7 @@ class VectorSupervisorWrapper(VectorWrapper):
         self._add_masks(
             info, self.core.info(switches=np.zeros(n, dtype=np.int64), overridden=np.zeros(n, dtype=bool))
         )
+        add_episode_counts(info, {"overridden_steps": self.core.overridden_steps.copy()}, self._all)
         return obs, info
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
@@ -113,6 +114,7 @@ class VectorSupervisorWrapper(VectorWrapper):
         rewards = core.penalise(rewards, decision.overridden)
         if "final_info" in info:  # SAME_STEP autoreset: the step's own info, for the robots that ended
             info["final_info"].update({key: value.copy() for key, value in acted.items()})
+            add_episode_counts(info["final_info"], {"overridden_steps": core.overridden_steps.copy()})
         fresh = base.steps == 0  # robots that start an episode with this step
         if fresh.any():
             self._start(fresh)
@@ -123,6 +125,7 @@ class VectorSupervisorWrapper(VectorWrapper):
                 )
             )
         self._add_masks(info, acted)
+        add_episode_counts(info, {"overridden_steps": core.overridden_steps.copy()}, self._all)
         return obs, rewards, terminated, truncated, info
 
     def _add_masks(self, info: dict[str, Any], entries: dict[str, Any]) -> None:

@@ -1,6 +1,7 @@
 """Training under the supervisor with Stable-Baselines3, end to end (a few thousand steps)."""
 
 import dataclasses
+import importlib.util
 import json
 import math
 import re
@@ -101,6 +102,13 @@ def test_the_command_with_sac_on_the_bare_clutter_scenario(tmp_path, capsys):
         ({"timesteps": 0}, "Expected `timesteps` to be a positive integer, actually: 0"),
         ({"override_penalty": -1.0}, "Expected `override_penalty` to be non-negative, actually: -1.0"),
         ({"vec_env": "async"}, "Expected `vec_env` in ('subproc', 'native'), actually: 'async'"),
+        ({"engine": "tf"}, "Expected `engine` in ('sb3', 'rllib'), actually: 'tf'"),
+        (
+            {"engine": "rllib", "algo": "sac"},
+            "Expected `algo` 'ppo' with engine 'rllib' (RLlib's PPO), actually: 'sac'",
+        ),
+        ({"env_runners": -1}, "Expected `env_runners` to be a non-negative integer, actually: -1"),
+        ({"envs_per_runner": 0}, "Expected `envs_per_runner` to be a positive integer, actually: 0"),
     ],
 )
 def test_config_is_validated(kwargs, message):
@@ -131,6 +139,27 @@ def test_the_command_names_every_option_that_shapes_the_model():
     # The command parses back to the same configuration.
     args = train_module.build_parser().parse_args(shlex.split(config.command("models/lag.zip"))[3:])
     assert train_module.config_from_args(args) == dataclasses.replace(config, progress_bar=True, verbose=1)
+
+
+def test_the_rllib_command_parses_back_and_needs_no_ray_to_be_checked():
+    config = TrainConfig(
+        engine="rllib",
+        supervised=True,
+        timesteps=20000,
+        env_runners=2,
+        envs_per_runner=4,
+        vec_env="native",
+        hyperparameters={"minibatch_size": 64},
+    )
+    command = config.command("runs/ppo-rllib")
+    assert command.startswith(
+        "python -m agents.train --engine rllib --num-env-runners 2 --envs-per-runner 4 --algo ppo --supervised"
+    )
+    args = train_module.build_parser().parse_args(shlex.split(command)[3:])
+    assert train_module.config_from_args(args) == dataclasses.replace(config, progress_bar=True, verbose=1)
+    assert args.address is None  # where it trains is not part of the model
+    # RLlib's keywords are not SB3's: they are not checked against PPO's signature.
+    assert train_module.config_from_args(args).hyperparameters == {"minibatch_size": 64}
 
 
 def test_hyperparameters_resolve_to_every_keyword_the_algorithm_takes():
@@ -232,3 +261,12 @@ def test_a_name_with_a_dot_keeps_it(tmp_path):
     with pytest.warns(UserWarning, match="less than one PPO rollout"):
         result = train(config, tmp_path / "ppo.v2")
     assert result.path == tmp_path / "ppo.v2.zip" and (tmp_path / "ppo.v2.json").is_file()
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ray") is not None, reason="Ray is installed here")
+def test_engine_rllib_without_ray_says_which_extra_to_install(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        train_module.main(["--engine", "rllib", "--timesteps", "100", "--out", str(tmp_path / "r")])
+    assert exit_info.value.code == 2
+    assert '--engine rllib needs Ray: pip install torch==2.13.0 -e ".[rllib]"' in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())  # nothing written, no lock left

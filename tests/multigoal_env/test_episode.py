@@ -10,6 +10,7 @@ import pytest
 from multigoal_env import MultigoalUnicycleEnv, MultigoalUnicycleVectorEnv
 from multigoal_env.disturbance import Disturbance
 from multigoal_env.episode import (
+    EPISODE_SAFETY_KEYS,
     INFO_KEYS,
     RESET_OPTIONS,
     VECTOR_RESET_OPTIONS,
@@ -124,16 +125,43 @@ def test_a_start_on_the_safety_circle_is_accepted():
 
 def test_info_of_one_robot_and_of_a_batch():
     task = Task()
-    one = episode_info(outputs_at(2.0, 0.0, PAPER.goal, PAPER.rows), task, 1.0, 0.25)
+    one = episode_info(
+        outputs_at(2.0, 0.0, PAPER.goal, PAPER.rows),
+        task,
+        steps=5,
+        dt=0.05,
+        episode_cost=1.0,
+        violating_steps=1,
+    )
     assert tuple(one) == INFO_KEYS
     assert (one["y1"], one["episode_cost"], one["time"], one["is_success"]) == (2.0, 1.0, 0.25, False)
+    assert one["episode_safety"] == {
+        "length": 5,
+        "cost": 1.0,
+        "violating_steps": 1,
+        "violated": True,
+        "success": False,
+    }
+    assert tuple(one["episode_safety"]) == EPISODE_SAFETY_KEYS
     outputs = batch_outputs(np.array([[2.0, 0.0], [0.01, 0.0]]), LayoutBatch.from_scenarios([PAPER]))
     cost, mask = np.zeros(2), np.ones(2, dtype=bool)
-    batch = batch_episode_info(outputs, task, cost, np.array([0.1, 0.2]), mask)
+    steps, violating = np.array([2, 4]), np.array([0, 0])
+    batch = batch_episode_info(
+        outputs, task, steps=steps, dt=0.05, episode_cost=cost, violating_steps=violating, mask=mask
+    )
     assert set(batch) == set(INFO_KEYS) | {"_" + key for key in INFO_KEYS}
     np.testing.assert_array_equal(batch["is_success"], [False, True])
-    assert batch["y1"] is not outputs.y1 and batch["episode_cost"] is not cost  # copies
+    np.testing.assert_allclose(batch["time"], [0.1, 0.2])
+    totals = batch["episode_safety"]
+    assert set(totals) == set(EPISODE_SAFETY_KEYS) | {"_" + key for key in EPISODE_SAFETY_KEYS}
+    np.testing.assert_array_equal(totals["success"], [False, True])
+    np.testing.assert_array_equal(totals["violated"], [False, False])
+    np.testing.assert_array_equal(totals["length"], [2, 4])
+    # copies: nothing done to info reaches the environment's running totals
+    assert batch["y1"] is not outputs.y1 and batch["episode_cost"] is not cost
+    assert totals["length"] is not steps and totals["violating_steps"] is not violating
     assert all(batch["_" + key] is mask for key in INFO_KEYS)
+    assert all(totals["_" + key] is mask for key in EPISODE_SAFETY_KEYS)
 
 
 def test_both_envs_need_a_reset_first():
