@@ -21,6 +21,7 @@ __all__ = [
     "HelpFormatter",
     "add_ray_argument",
     "at_least",
+    "check_ray_argument",
     "command_parser",
     "finite_float",
     "non_negative_float",
@@ -146,3 +147,11 @@ def add_ray_argument(parser: argparse.ArgumentParser, *, what: str) -> None:
         help=f"distribute {what} over Ray (needs the [rllib] extra): alone, a local Ray instance; "
         "with an address ('auto' after `ray start --head`, or ray://host:10001), that cluster",
     )
+
+
+def check_ray_argument(parser: argparse.ArgumentParser, address: str | None) -> None:
+    """``parser.error`` if ``--ray`` is given and Ray is not installed (before any work)."""
+    import importlib.util
+
+    if address is not None and importlib.util.find_spec("ray") is None:
+        parser.error('argument --ray: needs Ray: pip install torch==2.13.0 -e ".[rllib]"')

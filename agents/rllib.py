@@ -30,8 +30,6 @@ at import time (``agents.train --engine rllib`` imports it when it trains).
 from __future__ import annotations
 
 import math
-import os
-import shutil
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -315,7 +313,8 @@ def train_rllib(
     every iteration, and save the checkpoint to the directory ``out``.
 
     :param config: the training configuration (:class:`agents.train.TrainConfig`).
-    :param out: the checkpoint directory (replaced once the new checkpoint is complete).
+    :param out: the directory the checkpoint is saved into (:func:`agents.train.train` stages it
+        there and publishes it with the card).
     :param address: the Ray cluster (``ray.init(address=...)``); None: a local Ray instance,
         unless Ray is already initialised (then that one is used, and left running).
     :param env_runners: RLlib's ``num_env_runners``.
@@ -352,7 +351,7 @@ def train_rllib(
                         flush=True,
                     )
             seconds = time.perf_counter() - start
-            _save(algo, out)
+            algo.save_to_path(str(Path(out).resolve()))
             hyperparameters = _hyperparameters(algo.config)
         finally:
             algo.stop()
@@ -371,8 +370,8 @@ def train_rllib(
 _CARD_SETTINGS = (
     "lr",
     "gamma",
-    "lambda_",
-    "train_batch_size_per_learner",
+    "lambda",
+    "train_batch_size",
     "minibatch_size",
     "num_epochs",
     "clip_param",
@@ -383,7 +382,6 @@ _CARD_SETTINGS = (
     "kl_target",
     "grad_clip",
     "use_kl_loss",
-    "model_config",
     "num_env_runners",
     "num_envs_per_env_runner",
     "rollout_fragment_length",
@@ -427,23 +425,10 @@ def init_ray(address: str | None, *, quiet: bool = True) -> bool:
 def _hyperparameters(algo_config: Any) -> dict[str, Any]:
     """The settings of RLlib's ``PPOConfig`` that shape the model, for the card."""
     settings = algo_config.to_dict()
-    return {key: settings[key] for key in _CARD_SETTINGS if key in settings}
+    card = {key: settings[key] for key in _CARD_SETTINGS if key in settings}
+    card["model_config"] = algo_config.model_config  # the network (RLlib's defaults filled in)
+    return card
 
 
 def _lifetime_steps(result: dict[str, Any]) -> int:
     return int(result.get("env_runners", {}).get("num_env_steps_sampled_lifetime", 0))
-
-
-def _save(algo: Any, out: Path) -> None:
-    """The checkpoint into ``out``, replacing a previous one only once the new one is complete."""
-    staged = out.parent / f".{out.name}.new-{os.getpid()}"
-    old = out.parent / f".{out.name}.old-{os.getpid()}"
-    shutil.rmtree(staged, ignore_errors=True)
-    try:
-        algo.save_to_path(str(staged.resolve()))
-        if out.exists():
-            os.replace(out, old)
-        os.replace(staged, out)
-    finally:
-        shutil.rmtree(staged, ignore_errors=True)
-        shutil.rmtree(old, ignore_errors=True)

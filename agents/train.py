@@ -37,12 +37,14 @@ What a run shows and keeps:
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import inspect
 import json
 import math
 import os
 import platform
 import shlex
+import shutil
 import time
 import warnings
 from collections.abc import Sequence
@@ -61,6 +63,7 @@ from agents.output import (
     OutputLock,
     check_writable,
     exit_on_interrupt,
+    interrupts_held,
     publish_files,
     strict_json,
 )
@@ -412,19 +415,48 @@ def train(
     if not rllib and out.suffix != ".zip":
         out = out.with_name(out.name + ".zip")  # added, not replacing: model.v2 -> model.v2.zip
     check_writable(out)
+    if rllib:
+        _check_checkpoint_target(out)
     lock = OutputLock(out)
     lock.acquire()  # before any work: a second run on the same --out fails now, not at the end
     card = _card_path(config, out)
-    staged = {} if rllib else {out.parent / f".{out.name}.new-{os.getpid()}.zip": out}
-    staged[out.parent / f".{out.name}.new-{os.getpid()}.json"] = card
+    new = out.parent / f".{out.name}.new-{os.getpid()}"
+    staged = {new if rllib else new.with_name(new.name + ".zip"): out}
+    staged[new.with_name(new.name + ".json")] = card
     try:
         if rllib:
             return _train_rllib(config, out, staged, address)
         return _train(config, out, staged, callbacks)
     finally:
         for path in staged:
-            path.unlink(missing_ok=True)
+            _remove(path)
         lock.release()
+
+
+def _remove(path: Path) -> None:
+    """A staged or replaced file or directory, gone (if it is there)."""
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        path.unlink(missing_ok=True)
+
+
+def _check_checkpoint_target(out: Path) -> None:
+    """``--out`` of an RLlib run: a new path, or an RLlib checkpoint directory to replace
+    (:class:`OutputError` otherwise, before any training: nothing else is replaced)."""
+    if not (out.exists() or out.is_symlink()):
+        return
+    if out.is_symlink() or not out.is_dir():
+        raise OutputError(
+            f"Expected `--out` {out} to be a new path or an RLlib checkpoint directory, actually a file"
+        )
+    if any(out.iterdir()) and not (
+        (out / "rllib_checkpoint.json").exists() or (out / "learner_group").is_dir()
+    ):
+        raise OutputError(
+            f"Expected `--out` {out} to be a new path or an RLlib checkpoint directory, actually a "
+            "directory that holds something else; it is not replaced"
+        )
 
 
 def _card_path(config: TrainConfig, out: Path) -> Path:
@@ -437,12 +469,15 @@ def _train_rllib(
 ) -> TrainResult:
     from agents.rllib import RLlibPolicy, train_rllib
 
-    (staged_card,) = staged
+    staged_checkpoint, staged_card = staged
     run = train_rllib(
-        config, out, address=address, env_runners=config.env_runners, envs_per_runner=config.envs_per_runner
+        config,
+        staged_checkpoint,
+        address=address,
+        env_runners=config.env_runners,
+        envs_per_runner=config.envs_per_runner,
     )
-    policy = RLlibPolicy.from_checkpoint(out)
-    summary = _held_out(config, policy, run["seconds"])
+    summary = _held_out(config, RLlibPolicy.from_checkpoint(staged_checkpoint), run["seconds"])
     record = {
         "engine": "rllib",
         "checkpoint": out.name,
@@ -458,8 +493,15 @@ def _train_rllib(
         "evaluation": {"seed": EVALUATION_SEED, "supervised": config.supervised, **summary.as_dict()},
     }
     staged_card.write_text(strict_json(record), encoding="utf-8")
-    publish_files(staged)
-    return TrainResult(model=policy, path=out, seconds=run["seconds"], evaluation=summary)
+    old = out.parent / f".{out.name}.old-{os.getpid()}"
+    with interrupts_held():  # the checkpoint and its card replace the previous pair together
+        if out.exists():
+            os.replace(out, old)
+        publish_files(staged)
+    _remove(old)
+    return TrainResult(
+        model=RLlibPolicy.from_checkpoint(out), path=out, seconds=run["seconds"], evaluation=summary
+    )
 
 
 def _card_config(config: TrainConfig) -> dict[str, Any]:
@@ -700,12 +742,10 @@ def main(argv: Sequence[str] | None = None) -> TrainResult:
         config = config_from_args(args)
     except ValueError as error:
         parser.error(str(error))
+    if config.engine == "rllib" and importlib.util.find_spec("ray") is None:
+        parser.error('--engine rllib needs Ray: pip install torch==2.13.0 -e ".[rllib]"')
     try:
         result = train(config, args.out, address=args.address)
-    except ImportError as error:
-        if config.engine != "rllib":
-            raise
-        parser.error(f'--engine rllib needs Ray: pip install torch==2.13.0 -e ".[rllib]" ({error})')
     except OutputError as error:  # a bad --out, or another run writing it: before any training
         parser.error(str(error))
     s = result.evaluation

@@ -26,7 +26,14 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from agents.cli import add_ray_argument, command_parser, finite_float, non_negative_int, positive_int
+from agents.cli import (
+    add_ray_argument,
+    check_ray_argument,
+    command_parser,
+    finite_float,
+    non_negative_int,
+    positive_int,
+)
 from agents.output import exit_on_interrupt
 from benchmarks.cells import POLICIES, SHIELDS, Cell, CellResult, contrast_episode, run_cell
 from benchmarks.distributed import map_jobs
@@ -164,7 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=positive_int,
         default=min(2, os.cpu_count() or 1),
         metavar="W",
-        help="worker processes (1: run in this one)",
+        help="worker processes (1: run in this one); with --ray, Ray's workers instead",
     )
     add_ray_argument(parser, what="the cells")
     parser.add_argument(
@@ -181,6 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> list[CellResult]:
     parser = build_parser()
     args = parser.parse_args(argv)
+    check_ray_argument(parser, args.ray)
     if args.episodes < 1:
         parser.error(f"--episodes must be positive, got {args.episodes}")
     if args.plot_disturbance is not None and args.plot_disturbance not in args.disturbance:

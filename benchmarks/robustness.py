@@ -20,7 +20,14 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from agents.cli import add_ray_argument, command_parser, non_negative_float, non_negative_int, positive_int
+from agents.cli import (
+    add_ray_argument,
+    check_ray_argument,
+    command_parser,
+    non_negative_float,
+    non_negative_int,
+    positive_int,
+)
 from agents.output import exit_on_interrupt, strict_json, write_text_atomically
 from benchmarks.disturbance_sweep import DEFAULT_LEVELS, SweepPoint, sweep, where_the_shield_breaks
 from benchmarks.plots import plot_sweep
@@ -74,6 +81,7 @@ def main(argv: Sequence[str] | None = None) -> list[SweepPoint]:
     start = time.perf_counter()
     parser = build_parser()
     args = parser.parse_args(argv)
+    check_ray_argument(parser, args.ray)
     # The output set first: a bad or busy --out fails now, before the sweep.
     with output_set(parser, args.out, argv, known_names=OUTPUT_NAMES) as staging:
         points = _run(args, staging)

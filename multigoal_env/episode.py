@@ -207,20 +207,30 @@ def batch_episode_info(
     """:func:`episode_info` for a batch, in Gymnasium's vector convention: every key (and every
     entry of ``episode_safety``) with its ``_key`` mask ``mask``.
 
-    ``y1`` (which the next step's reward reads) and the running totals (which the environment
-    accumulates in place) are handed out as copies, so that nothing a caller does to ``info``
-    reaches the environment.
+    Every array is the caller's own: the outputs and the running totals (which the environment
+    keeps, reads again and accumulates in place) are handed out as copies, and no two entries
+    share an array, so that nothing a caller does to ``info`` reaches the environment.
     """
+    own = outputs._replace(
+        y1=outputs.y1.copy(),
+        y2=outputs.y2.copy(),
+        clearance=outputs.clearance.copy(),
+        violation_depth=outputs.violation_depth.copy(),
+        cost=outputs.cost.copy(),
+        in_x1=outputs.in_x1.copy(),
+        in_x2=outputs.in_x2.copy(),
+    )
     info = episode_info(
-        outputs,
+        own,
         task,
         steps=steps.copy(),
         dt=dt,
         episode_cost=episode_cost.copy(),
         violating_steps=violating_steps.copy(),
     )
-    info["y1"] = outputs.y1.copy()
     totals = info["episode_safety"]
+    totals["cost"] = episode_cost.copy()
+    totals["success"] = info["is_success"].copy()
     for key in EPISODE_SAFETY_KEYS:
         totals["_" + key] = mask
     for key in INFO_KEYS:

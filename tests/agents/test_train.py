@@ -13,6 +13,7 @@ from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents import train as train_module
+from agents.output import OutputError
 from agents.train import TrainConfig, budget_warnings, resolved_hyperparameters, train
 
 
@@ -270,3 +271,32 @@ def test_engine_rllib_without_ray_says_which_extra_to_install(tmp_path, capsys):
     assert exit_info.value.code == 2
     assert '--engine rllib needs Ray: pip install torch==2.13.0 -e ".[rllib]"' in capsys.readouterr().err
     assert not list(tmp_path.iterdir())  # nothing written, no lock left
+
+
+@pytest.mark.parametrize("kind", ["file", "other directory", "symlink"])
+def test_an_rllib_run_replaces_only_a_checkpoint(tmp_path, kind):
+    """``--out`` of an RLlib run is a new path or a checkpoint directory: anything else is refused
+    before training, and left as it was."""
+    out = tmp_path / "out"
+    if kind == "file":
+        out.write_text("precious")
+    elif kind == "other directory":
+        out.mkdir()
+        (out / "notes.txt").write_text("precious")
+    else:
+        (tmp_path / "elsewhere").mkdir()
+        out.symlink_to(tmp_path / "elsewhere")
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    with pytest.raises(
+        OutputError, match=r"Expected `--out` .* to be a new path or an RLlib checkpoint directory"
+    ):
+        train_module.train(TrainConfig(engine="rllib", timesteps=10), out)
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before  # nor a lock
+
+
+def test_an_rllib_checkpoint_or_an_empty_directory_may_be_replaced(tmp_path):
+    empty, checkpoint = tmp_path / "empty", tmp_path / "ckpt"
+    empty.mkdir()
+    (checkpoint / "learner_group").mkdir(parents=True)
+    for out in (empty, checkpoint, tmp_path / "new"):
+        train_module._check_checkpoint_target(out)  # no error

@@ -143,3 +143,16 @@ def test_compare_on_a_ray_cluster_started_apart(tmp_path):
         shutil.rmtree(temp, ignore_errors=True)
     local = (tmp_path / "local" / "results.csv").read_bytes()
     assert local == (tmp_path / "cluster" / "results.csv").read_bytes()
+
+
+@pytest.mark.skipif(HAS_RAY, reason="Ray is installed here")
+@pytest.mark.parametrize("command", ["compare", "robustness"])
+def test_ray_without_ray_is_an_argument_error(command, tmp_path, capsys):
+    import importlib
+
+    module = importlib.import_module(f"benchmarks.{command}")
+    with pytest.raises(SystemExit) as exit_info:
+        module.main(["--ray", "--out", str(tmp_path / "out")])
+    assert exit_info.value.code == 2
+    assert 'argument --ray: needs Ray: pip install torch==2.13.0 -e ".[rllib]"' in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

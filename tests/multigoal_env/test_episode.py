@@ -205,3 +205,32 @@ def test_both_envs_pass_the_disturbance_context():
     np.testing.assert_array_equal(context.v, [1.0, 1.0, 1.0])
     assert context.centers.shape[:1] == (3,) and context.safety_distances.shape[0] == 3
     assert context.states.shape == states.shape == (3, 3)
+
+
+def test_no_entry_of_a_vector_info_is_an_array_the_env_keeps():
+    """Twin environments, one whose every ``info`` array is overwritten by the caller, step alike."""
+    from gymnasium.vector import AutoresetMode
+
+    envs = [
+        MultigoalUnicycleVectorEnv(3, max_episode_steps=7, autoreset_mode=AutoresetMode.SAME_STEP)
+        for _ in range(2)
+    ]
+    results = [env.reset(seed=4) for env in envs]
+
+    def scribble(info):
+        for key, value in info.items():
+            if isinstance(value, dict):
+                scribble(value)
+            elif isinstance(value, np.ndarray) and not key.startswith("_"):
+                value[...] = 1 if value.dtype != bool else ~value
+
+    actions = np.tile([0.8, 0.4], (3, 1))
+    for _ in range(10):
+        scribble(results[1][-1])
+        results = [env.step(actions) for env in envs]
+        np.testing.assert_array_equal(results[0][0], results[1][0])
+        np.testing.assert_array_equal(results[0][1], results[1][1])
+    arrays = [v for v in results[0][-1].items() if isinstance(v[1], np.ndarray) and not v[0].startswith("_")]
+    arrays += [v for v in results[0][-1]["episode_safety"].items() if not v[0].startswith("_")]
+    ids = [id(value) for _, value in arrays]
+    assert len(ids) == len(set(ids))  # no two entries share an array

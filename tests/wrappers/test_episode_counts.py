@@ -183,3 +183,31 @@ def test_the_totals_handed_out_are_copies():
     _, _, _, _, info = env.step(np.zeros((2, 2)))
     np.testing.assert_array_equal(info["episode_safety"]["length"], [2, 2])
     np.testing.assert_array_equal(info["episode_safety"]["cost"], [0.0, 0.0])
+
+
+def test_a_caller_writing_into_info_does_not_steer_the_shield():
+    """Twin supervised batches; the caller overwrites every array of one's ``info`` (the shield
+    reads the env's ``in_x2`` and outputs, which must not be the arrays handed out)."""
+    envs = [
+        VectorSupervisorWrapper(
+            MultigoalUnicycleVectorEnv(4, max_episode_steps=40, autoreset_mode=AutoresetMode.SAME_STEP)
+        )
+        for _ in range(2)
+    ]
+    results = [env.reset(seed=2) for env in envs]
+
+    def scribble(info):
+        for key, value in info.items():
+            if isinstance(value, dict):
+                scribble(value)
+            elif isinstance(value, np.ndarray) and not key.startswith("_"):
+                value[...] = ~value if value.dtype == bool else 1
+
+    policy = AdversarialPolicy()
+    for _ in range(60):
+        scribble(results[1][-1])
+        actions = np.stack([policy.predict(o)[0] for o in results[0][0]])
+        results = [env.step(actions) for env in envs]
+        np.testing.assert_array_equal(results[0][0], results[1][0])
+        np.testing.assert_array_equal(results[0][1], results[1][1])
+    assert results[0][-1]["episode_safety"]["overridden_steps"].any()
