@@ -225,7 +225,7 @@ class RLlibPolicy:
             raise FileNotFoundError(
                 f"Expected an RLlib checkpoint with the module {policy!r}, actually: {path}"
             )
-        return cls(RLModule.from_checkpoint(str(module_dir)))
+        return cls(RLModule.from_checkpoint(str(module_dir.resolve())))  # Ray reads absolute paths only
 
     def __repr__(self) -> str:
         return f"RLlibPolicy({type(self.module).__name__})"

@@ -175,10 +175,11 @@ def test_totals_through_rllib_equal_the_step_sums_with_split_episodes(local_ray,
         assert sum(s["cost"] for s, _ in ended) > 0  # the bare env violated: costs were summed
 
 
-def test_train_command_saves_a_checkpoint_the_supervisor_can_use(local_ray, tmp_path, capsys):
+def test_train_command_saves_a_checkpoint_the_supervisor_can_use(local_ray, tmp_path, capsys, monkeypatch):
     from agents.train import main
 
-    out = tmp_path / "ppo-rllib"
+    monkeypatch.chdir(tmp_path)
+    out = "ppo-rllib"  # relative, as the README's command gives it (Ray reads absolute paths only)
     result = main(
         [
             "--engine",
@@ -194,7 +195,7 @@ def test_train_command_saves_a_checkpoint_the_supervisor_can_use(local_ray, tmp_
             "8",
             "--no-progress",
             "--out",
-            str(out),
+            out,
         ]
     )
     printed = capsys.readouterr().out
@@ -210,6 +211,7 @@ def test_train_command_saves_a_checkpoint_the_supervisor_can_use(local_ray, tmp_
 
     policy = RLlibPolicy.from_checkpoint(out)
     assert isinstance(result.model, RLlibPolicy)
+
     obs = np.zeros((5, policy.module.observation_space.shape[0]), dtype=np.float32)
     batch, _ = policy.predict(obs)
     assert batch.shape == (5, 2) and batch.dtype == np.float32 and np.all(np.abs(batch) <= 1.0)
