@@ -94,6 +94,38 @@ def outward_target(a: Point, center: Point, b: Point, distance: Any, *, min_angl
     return ops.where(steep_enough, b_x, a_x + s * w_x), ops.where(steep_enough, b_y, a_y + s * w_y)
 
 
+def clearing_distance(a: Point, goal: Point, center: Point, reach: Any, *, min_angle: float) -> Any:
+    r"""How far from c the target must lie, on the circle about the goal through A, for the straight
+    way from it to the goal to clear the disk of radius ``reach`` about c (elementwise).
+
+    With :math:`d = |c - g|` and :math:`r = |A - g|`, the ray from the goal at an angle
+    :math:`arphi` from :math:`c - g` misses the disk exactly when
+    :math:`arphi \ge rcsin(	ext{reach}/d)`; the point of the circle at
+    :math:`arphi^* = rcsin(	ext{reach}/d) + eta` (a margin :math:`eta`) lies at
+
+    .. math::
+
+        \sqrt{r^2 + d^2 - 2 r d \cosarphi^*}
+
+    from c, and every point of the circle farther from c than that is clear too (the distance
+    grows with :math:`arphi`). 0 when the circle lies within :math:`d - 	ext{reach}` of the
+    goal (every way from it is clear).
+
+    :param a: the activation point A [m].
+    :param goal: the goal g [m].
+    :param center: the obstacle centre c [m].
+    :param reach: the radius to clear [m] (the target distance :math:`R^*`).
+    :param min_angle: :math:`eta` [rad].
+    """
+    (a_x, a_y), (goal_x, goal_y), (c_x, c_y) = a, goal, center
+    ops = ops_for(a_x, a_y, goal_x, goal_y, c_x, c_y, reach)
+    d = ops.maximum(ops.hypot(c_x - goal_x, c_y - goal_y), _TINY)
+    r = ops.hypot(a_x - goal_x, a_y - goal_y)
+    angle = ops.asin(ops.clip(reach / d, 0.0, 1.0)) + min_angle
+    distance = ops.sqrt(ops.maximum(r * r + d * d - 2.0 * r * d * ops.cos(angle), 0.0))
+    return ops.where(r > d - reach, distance, 0.0)
+
+
 def obstacle_avoider_law(
     pose: Pose,
     center: Point,
@@ -185,8 +217,16 @@ class ObstacleAvoider(AnalyticPolicy):
       large ``dt``) drives straight out of the release disk it is in (the one of least
       :math:`|p - c_k| - R_k`; release disks are disjoint, so there is at most one), with the
       same speed law and :math:`\omega = k_2 \alpha_{out}`, until it is in X1. It never rests
-      outside X1. An activation point already beyond :math:`R` (predictive triggering,
-      disturbances) gets B beyond A, so that every activation moves the robot outwards.
+      outside X1.
+    * **An activation beyond R makes progress.** An activation point already beyond
+      :math:`R + m` (predictive triggering at a large ``dt``, disturbances) gets B beyond A, and
+      at least as far out along the circle about the goal as the point from which the straight
+      way to the goal clears the release disk (:meth:`latch_distance`, :func:`clearing_distance`).
+      With B only a margin beyond A, a robot behind the obstacle was handed back a hair further
+      round each time, and the go-to-goal controller's next step was refused again: at
+      ``dt = 0.2`` under a constant bias of 0.25, whose drift while the robot turned in place
+      undid that hair, 130 of the 576 band starts of ``python -m benchmarks.liveness`` ended up to
+      1.64 m from the goal, where the controller alone ends within 0.25 m; now none does.
     * **Every obstacle is seen.** If the segment A→B passes through the release disk of another
       obstacle (a tight layout, where the paper's construction does not apply), B is taken on the
       other side of the line goal–c, and if that is blocked too, straight out from c at
@@ -247,6 +287,26 @@ class ObstacleAvoider(AnalyticPolicy):
         """:math:`R^* = \\max(R, |A - c|) + m`, with :math:`m` = ``margin`` · (R - ρ)."""
         ops = ops_for(activation_distance, rho, big_r)
         return ops.maximum(big_r, activation_distance) + self.margin * (big_r - rho)
+
+    def latch_distance(self, a: Point, goal: Point, center: Point, rho: Any, big_r: Any) -> Any:
+        """The distance from c of the latched B (elementwise): :meth:`target_distance`, and for an
+        activation point beyond the paper's :math:`R + m` (predictive triggering at a large
+        ``dt``, disturbances) at least :func:`clearing_distance` of :math:`R + m`, so that from B
+        the straight way to the goal clears the release disk.
+
+        :param a: the activation point A [m].
+        :param goal: the goal g [m].
+        :param center: the obstacle centre c [m].
+        :param rho: ρ [m].
+        :param big_r: R [m].
+        """
+        (a_x, a_y), (c_x, c_y) = a, center
+        ops = ops_for(a_x, a_y, c_x, c_y, rho, big_r)
+        distance = ops.hypot(a_x - c_x, a_y - c_y)
+        paper = big_r + self.margin * (big_r - rho)
+        target = self.target_distance(distance, rho, big_r)
+        clear = clearing_distance(a, goal, center, paper, min_angle=self.min_angle)
+        return ops.where(distance > paper, ops.maximum(target, clear), target)
 
     def dwell_time(self, scenario: Any) -> float:
         r"""The dwell time :math:`\tau_D` that Theorem 2 asks of this controller (erratum 3).
@@ -312,8 +372,8 @@ class ObstacleAvoider(AnalyticPolicy):
         c, r, br = centers[rows, pick], rho[rows, pick], big_r[rows, pick]
         active = r > 0.0
         distance = np.hypot(x - c[:, 0], y - c[:, 1])
-        target = self.target_distance(distance, r, br)
         a, center, goal_xy = (x, y), (c[:, 0], c[:, 1]), (goal[..., 0], goal[..., 1])
+        target = self.latch_distance(a, goal_xy, center, r, br)
         b_x, b_y = self._outward(a, center, target_point(a, goal_xy, center, target), target)
         if centers.shape[1] > 1:
             others = (rho > 0.0) & (np.arange(centers.shape[1]) != pick[:, None])

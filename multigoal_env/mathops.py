@@ -83,6 +83,7 @@ class Ops:
 
     sin: Callable[[Any], Any]
     cos: Callable[[Any], Any]
+    asin: Callable[[Any], Any]
     atan2: Callable[[Any, Any], Any]
     hypot: Callable[[Any, Any], Any]
     sqrt: Callable[[Any], Any]
@@ -101,6 +102,7 @@ class Ops:
 SCALAR = Ops(
     sin=math.sin,
     cos=math.cos,
+    asin=math.asin,
     atan2=math.atan2,
     hypot=math.hypot,
     sqrt=math.sqrt,
@@ -116,6 +118,7 @@ SCALAR = Ops(
 ARRAY = Ops(
     sin=np.sin,
     cos=np.cos,
+    asin=np.arcsin,
     atan2=np.arctan2,
     hypot=np.hypot,
     sqrt=np.sqrt,

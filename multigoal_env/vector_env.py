@@ -43,6 +43,14 @@ from multigoal_env.validation import positive_int
 __all__ = ["MultigoalUnicycleVectorEnv"]
 
 
+def _read_only_where(condition: np.ndarray, new: np.ndarray, old: np.ndarray) -> np.ndarray:
+    """``np.where(condition, new, old)``, read-only as every ``info`` array the env hands out."""
+    mask = condition if new.ndim == 1 else condition.reshape(-1, *([1] * (new.ndim - 1)))
+    out = np.where(mask, new, old)
+    out.flags.writeable = False
+    return out
+
+
 def _copy_entry(value: Any) -> Any:
     """A copy of one ``info`` entry for ``final_info``: arrays copied, nested dicts (their
     ``_key`` masks dropped) entry by entry."""
@@ -58,7 +66,10 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
     environment, computed by the same elementwise laws on arrays of robots
     (:mod:`multigoal_env.dynamics`, :mod:`multigoal_env.outputs`, :mod:`multigoal_env.task`).
     ``info`` carries the single environment's keys as arrays, each with its ``_key`` mask
-    (Gymnasium's vector convention), and ``reward_terms`` as a dict of arrays.
+    (Gymnasium's vector convention), and ``reward_terms`` as a dict of arrays. The arrays of the
+    single environment's keys are read-only (views of the outputs, copies of the running totals:
+    :func:`multigoal_env.episode.batch_episode_info`), so that nothing written into ``info``
+    reaches the environment; ``final_info`` holds writable copies.
 
     **Seeding.** ``reset(seed=s)`` gives robot ``i`` the layout, start and disturbance episode
     that ``MultigoalUnicycleEnv.reset(seed=s + i)`` gives (as ``SyncVectorEnv`` seeds its copies),
@@ -355,12 +366,12 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
             started = self._evaluate(rows)  # the new episodes' starts (the step's path is the old one's)
             self._episode_cost[rows] = started.cost[rows]
             fresh = self._info(started)
-            for key in INFO_KEYS:
+            for key in INFO_KEYS:  # the new episodes' entries for the robots that ended
                 if key == "episode_safety":
                     for total in EPISODE_SAFETY_KEYS:
-                        info[key][total][rows] = fresh[key][total][rows]
+                        info[key][total] = _read_only_where(done, fresh[key][total], info[key][total])
                 else:
-                    info[key][rows] = fresh[key][rows]
+                    info[key] = _read_only_where(done, fresh[key], info[key])
             obs[rows] = self._observe(rows)
         if mode == AutoresetMode.NEXT_STEP:
             self._autoreset = done

@@ -143,8 +143,9 @@ def condition_15_excess(trajectory, dt):
     rows = []
     for first, last in trajectory.activations():
         a = tuple(trajectory.states[first, :2])
-        target = avoider.target_distance(math.dist(a, CENTRE), RHO, BIG_R)
-        b = PAPER_TARGET(a, (0.0, 0.0), CENTRE, target)  # the construction, as the paper has it
+        # The construction, as shipped: the paper's R*, and beyond it the clearing distance.
+        target = float(avoider.latch_distance(a, (0.0, 0.0), CENTRE, RHO, BIG_R))
+        b = PAPER_TARGET(a, (0.0, 0.0), CENTRE, target)
         b = np.array(OUTWARD(a, CENTRE, b, target, min_angle=avoider.min_angle))
         y1_a = trajectory.y1[first]
         chord = float(np.hypot(*(b - a)))

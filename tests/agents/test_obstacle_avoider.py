@@ -9,7 +9,7 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from agents import ObstacleAvoider, obstacle_avoider_law, target_point
-from agents.obstacle_avoider import outward_target
+from agents.obstacle_avoider import clearing_distance, outward_target
 from multigoal_env import MultigoalUnicycleEnv, Obstacle, Scenario, paper_scenario
 from multigoal_env.mathops import wrap_angle
 
@@ -145,22 +145,50 @@ def test_singular_points():
 
 
 def test_latches_the_obstacle_that_triggered():
+    goal = (0.3, -3.0)  # off the middle, so that the two obstacles' latch distances differ
     scenario = Scenario(
-        obstacles=(Obstacle((0.0, 0.0), 0.5, 0.55), Obstacle((1.3, 0.0), 0.5, 0.55)),
-        goal=(0.65, -3.0),
+        obstacles=(Obstacle((0.0, 0.0), 0.5, 0.55), Obstacle((1.3, 0.0), 0.5, 0.55)), goal=goal
     )
     avoider = ObstacleAvoider()
+    a = (0.64, 0.0)
+    first, second = (avoider.latch_distance(a, goal, c, 0.5, 0.55) for c in ((0.0, 0.0), (1.3, 0.0)))
+    assert abs(first - second) > 5e-3
     # Nearer the first obstacle now, but the predicted state would violate the second.
-    avoider.reset((0.64, 0.0, 0.0), scenario, trigger_state=(0.82, 0.0, 0.0))
-    assert math.dist(avoider.target, (1.3, 0.0)) == pytest.approx(0.66 + 0.005, abs=1e-9)
-    avoider.reset((0.64, 0.0, 0.0), scenario)
-    assert math.dist(avoider.target, (0.0, 0.0)) == pytest.approx(0.64 + 0.005, abs=1e-9)
+    avoider.reset((*a, 0.0), scenario, trigger_state=(0.82, 0.0, 0.0))
+    assert math.dist(avoider.target, (1.3, 0.0)) == pytest.approx(second, abs=1e-9)
+    avoider.reset((*a, 0.0), scenario)
+    assert math.dist(avoider.target, (0.0, 0.0)) == pytest.approx(first, abs=1e-9)
 
 
 def test_activation_beyond_r_pushes_further_out():
     avoider = ObstacleAvoider()
-    avoider.reset((0.5, 1.2, 0.0), PAPER)  # 0.7 from c, already in X1
-    assert math.dist(avoider.target, (0.5, 0.5)) == pytest.approx(0.7 + 0.005)
+    # 0.7 from c, already in X1, on the goal's side: its way to the goal is clear, B a margin out.
+    avoider.reset((0.3, -0.15, 0.0), PAPER)
+    assert math.dist((0.3, -0.15), (0.5, 0.5)) == pytest.approx(0.68, abs=1e-2)
+    assert math.dist(avoider.target, (0.5, 0.5)) == pytest.approx(math.dist((0.3, -0.15), (0.5, 0.5)) + 0.005)
+    # Behind the obstacle: B far enough round the circle about the goal that the straight way
+    # from it to the goal clears the release disk (the activation makes progress).
+    a = (0.5, 1.2)  # 0.7 from c
+    avoider.reset((*a, 0.0), PAPER)
+    b = avoider.target
+    assert math.dist(b, (0.5, 0.5)) == pytest.approx(
+        clearing_distance(a, (0.0, 0.0), (0.5, 0.5), 0.555, min_angle=avoider.min_angle)
+    )
+    # the straight way from B to the goal misses the release disk
+    t = np.clip(np.dot((0.5, 0.5), b) / np.dot(b, b), 0.0, 1.0)
+    assert math.dist(t * np.asarray(b), (0.5, 0.5)) > 0.555
+
+
+@given(bearing=angles, distance=st.floats(0.56, 2.0))
+def test_the_latch_distance_is_the_papers_inside_the_release_disk_and_clears_beyond(bearing, distance):
+    avoider = ObstacleAvoider()
+    a = (0.5 + distance * math.cos(bearing), 0.5 + distance * math.sin(bearing))
+    target = avoider.latch_distance(a, (0.0, 0.0), (0.5, 0.5), 0.5, 0.55)
+    assert target >= max(distance, 0.55) + 0.005 - 1e-12
+    inside = avoider.latch_distance(
+        (0.5 + 0.52 * math.cos(bearing), 0.5 + 0.52 * math.sin(bearing)), (0.0, 0.0), (0.5, 0.5), 0.5, 0.55
+    )
+    assert inside == pytest.approx(0.555)  # in the band: the paper's R* = R + m
 
 
 def test_default_dwell_time_is_derived_from_the_gains():

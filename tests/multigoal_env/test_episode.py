@@ -207,8 +207,9 @@ def test_both_envs_pass_the_disturbance_context():
     assert context.states.shape == states.shape == (3, 3)
 
 
-def test_no_entry_of_a_vector_info_is_an_array_the_env_keeps():
-    """Twin environments, one whose every ``info`` array is overwritten by the caller, step alike."""
+def test_a_vector_info_cannot_be_written_into_the_env():
+    """Every array of a vector ``info`` is read-only or the caller's own: twin environments, one
+    whose every writable ``info`` array is overwritten by the caller, step alike."""
     from gymnasium.vector import AutoresetMode
 
     envs = [
@@ -218,19 +219,29 @@ def test_no_entry_of_a_vector_info_is_an_array_the_env_keeps():
     results = [env.reset(seed=4) for env in envs]
 
     def scribble(info):
+        written = 0
         for key, value in info.items():
             if isinstance(value, dict):
-                scribble(value)
+                written += scribble(value)
             elif isinstance(value, np.ndarray) and not key.startswith("_"):
-                value[...] = 1 if value.dtype != bool else ~value
+                if value.flags.writeable:
+                    value[...] = ~value if value.dtype == bool else 1
+                    written += 1
+                else:
+                    with pytest.raises(ValueError, match="read-only"):
+                        value[...] = 0
+        return written
 
     actions = np.tile([0.8, 0.4], (3, 1))
+    final_written = 0
     for _ in range(10):
+        final_written += scribble(results[1][-1].get("final_info", {}))  # copies: the caller's own
         scribble(results[1][-1])
         results = [env.step(actions) for env in envs]
         np.testing.assert_array_equal(results[0][0], results[1][0])
         np.testing.assert_array_equal(results[0][1], results[1][1])
-    arrays = [v for v in results[0][-1].items() if isinstance(v[1], np.ndarray) and not v[0].startswith("_")]
-    arrays += [v for v in results[0][-1]["episode_safety"].items() if not v[0].startswith("_")]
-    ids = [id(value) for _, value in arrays]
-    assert len(ids) == len(set(ids))  # no two entries share an array
+    info = results[0][-1]
+    for key in ("y1", "y2", "clearance", "in_x2", "episode_cost"):
+        assert not info[key].flags.writeable, key
+    assert not any(v.flags.writeable for k, v in info["episode_safety"].items() if not k.startswith("_"))
+    assert final_written > 0

@@ -174,15 +174,17 @@ def test_a_partial_vector_reset_restarts_only_the_masked_totals():
     assert counts[0] == 0
 
 
-def test_the_totals_handed_out_are_copies():
+def test_the_totals_handed_out_are_read_only_copies():
     env = MultigoalUnicycleVectorEnv(2)
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.zeros((2, 2)))
-    info["episode_safety"]["length"][:] = 99
-    info["episode_safety"]["cost"][:] = 99.0
+    for key in ("length", "cost"):
+        with pytest.raises(ValueError, match="read-only"):
+            info["episode_safety"][key][:] = 99
+    kept = info["episode_safety"]["length"]
     _, _, _, _, info = env.step(np.zeros((2, 2)))
+    np.testing.assert_array_equal(kept, [1, 1])  # a copy: the env's count went on without it
     np.testing.assert_array_equal(info["episode_safety"]["length"], [2, 2])
-    np.testing.assert_array_equal(info["episode_safety"]["cost"], [0.0, 0.0])
 
 
 def test_a_caller_writing_into_info_does_not_steer_the_shield():
@@ -200,8 +202,8 @@ def test_a_caller_writing_into_info_does_not_steer_the_shield():
         for key, value in info.items():
             if isinstance(value, dict):
                 scribble(value)
-            elif isinstance(value, np.ndarray) and not key.startswith("_"):
-                value[...] = ~value if value.dtype == bool else 1
+            elif isinstance(value, np.ndarray) and not key.startswith("_") and value.flags.writeable:
+                value[...] = ~value if value.dtype == bool else 1  # (the env's own are read-only)
 
     policy = AdversarialPolicy()
     for _ in range(60):

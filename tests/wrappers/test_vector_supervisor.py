@@ -84,9 +84,11 @@ def test_a_robot_that_restarts_starts_the_supervisor_afresh():
     obs, _ = vec.reset(seed=0)
     for _ in range(41):
         obs, _, _, _, info = vec.step(adversarial(obs))
-    np.testing.assert_array_equal(info["switch_count"], 0)
-    np.testing.assert_array_equal(info["supervisor_mode"], 1)
-    np.testing.assert_array_equal(info["time"], 0.0)
+    fresh = vec.unwrapped.steps == 0  # truncated at 40 steps, restarted now (one may have ended sooner)
+    assert fresh.sum() >= 2
+    np.testing.assert_array_equal(info["switch_count"][fresh], 0)
+    np.testing.assert_array_equal(info["supervisor_mode"][fresh], 1)
+    np.testing.assert_array_equal(info["time"][fresh], 0.0)
 
 
 @pytest.mark.parametrize(
