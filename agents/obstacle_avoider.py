@@ -99,23 +99,24 @@ def clearing_distance(a: Point, goal: Point, center: Point, reach: Any, *, min_a
     way from it to the goal to clear the disk of radius ``reach`` about c (elementwise).
 
     With :math:`d = |c - g|` and :math:`r = |A - g|`, the ray from the goal at an angle
-    :math:`arphi` from :math:`c - g` misses the disk exactly when
-    :math:`arphi \ge rcsin(	ext{reach}/d)`; the point of the circle at
-    :math:`arphi^* = rcsin(	ext{reach}/d) + eta` (a margin :math:`eta`) lies at
+    :math:`\varphi` from :math:`c - g` misses the disk exactly when
+    :math:`\varphi \ge \arcsin(\text{reach}/d)`; the point of the circle at
+    :math:`\varphi^* = \arcsin(\text{reach}/d) + \beta` (a margin :math:`\beta`) lies at
 
     .. math::
 
-        \sqrt{r^2 + d^2 - 2 r d \cosarphi^*}
+        \sqrt{r^2 + d^2 - 2 r d \cos\varphi^*}
 
     from c, and every point of the circle farther from c than that is clear too (the distance
-    grows with :math:`arphi`). 0 when the circle lies within :math:`d - 	ext{reach}` of the
-    goal (every way from it is clear).
+    grows with :math:`\varphi`). 0 when the circle lies within :math:`d - \text{reach}` of the
+    goal (every way from it is clear), and when the goal itself lies within ``reach`` of c (none
+    is).
 
     :param a: the activation point A [m].
     :param goal: the goal g [m].
     :param center: the obstacle centre c [m].
     :param reach: the radius to clear [m] (the target distance :math:`R^*`).
-    :param min_angle: :math:`eta` [rad].
+    :param min_angle: :math:`\beta` [rad].
     """
     (a_x, a_y), (goal_x, goal_y), (c_x, c_y) = a, goal, center
     ops = ops_for(a_x, a_y, goal_x, goal_y, c_x, c_y, reach)
@@ -123,7 +124,8 @@ def clearing_distance(a: Point, goal: Point, center: Point, reach: Any, *, min_a
     r = ops.hypot(a_x - goal_x, a_y - goal_y)
     angle = ops.asin(ops.clip(reach / d, 0.0, 1.0)) + min_angle
     distance = ops.sqrt(ops.maximum(r * r + d * d - 2.0 * r * d * ops.cos(angle), 0.0))
-    return ops.where(r > d - reach, distance, 0.0)
+    # A goal within `reach` of c (R < |g - c| < R + m): no straight way clears; the paper's B.
+    return ops.where((r > d - reach) & (d > reach), distance, 0.0)
 
 
 def obstacle_avoider_law(
@@ -220,8 +222,11 @@ class ObstacleAvoider(AnalyticPolicy):
       outside X1.
     * **An activation beyond R makes progress.** An activation point already beyond
       :math:`R + m` (predictive triggering at a large ``dt``, disturbances) gets B beyond A, and
-      at least as far out along the circle about the goal as the point from which the straight
-      way to the goal clears the release disk (:meth:`latch_distance`, :func:`clearing_distance`).
+      at least as far from c as the point of the circle about the goal from which the straight
+      way to the goal clears the release disk (:meth:`latch_distance`, :func:`clearing_distance`;
+      behind the obstacle turned outwards, off that circle, so that ``y1`` grows there: up to
+      0.41 m on the paper scenario). If its chord runs through another obstacle's release disk,
+      the paper's short step is taken instead, with its fallbacks.
       With B only a margin beyond A, a robot behind the obstacle was handed back a hair further
       round each time, and the go-to-goal controller's next step was refused again: at
       ``dt = 0.2`` under a constant bias of 0.25, whose drift while the robot turned in place
@@ -291,8 +296,13 @@ class ObstacleAvoider(AnalyticPolicy):
     def latch_distance(self, a: Point, goal: Point, center: Point, rho: Any, big_r: Any) -> Any:
         """The distance from c of the latched B (elementwise): :meth:`target_distance`, and for an
         activation point beyond the paper's :math:`R + m` (predictive triggering at a large
-        ``dt``, disturbances) at least :func:`clearing_distance` of :math:`R + m`, so that from B
-        the straight way to the goal clears the release disk.
+        ``dt``, disturbances) at least :func:`clearing_distance` of :math:`R + m`: where the
+        chord A→B heads out steeply enough, B is on the circle about the goal, from where the
+        straight way to the goal clears the release disk; behind the obstacle it is not (no chord
+        from there heads out), and :func:`outward_target` turns B outwards, off the circle, at
+        that distance from c. The activation then moves the robot well round the obstacle at the
+        price of ``y1``: up to 0.41 m over ``y1(A)`` for an activation 0.7 m from the paper's
+        obstacle straight behind it (the ``[y1(B) - y1(A)]⁺`` term of condition (15)).
 
         :param a: the activation point A [m].
         :param goal: the goal g [m].
@@ -360,8 +370,10 @@ class ObstacleAvoider(AnalyticPolicy):
     ) -> np.ndarray:
         """Latch rows ``(c_x, c_y, A_x, A_y, B_x, B_y, active)`` for robots at ``(x, y)``.
 
-        B is the paper's (turned outwards if need be) unless the segment A→B passes through the
-        release disk of another obstacle; then the intersection on the other side of the line
+        B is the paper's (turned outwards if need be; beyond :math:`R + m` at the clearing
+        distance of :meth:`latch_distance`) unless the segment A→B passes through the release
+        disk of another obstacle; then, with the paper's :math:`R^*` (the short step), B as the
+        paper has it, and if that is blocked too the intersection on the other side of the line
         goal–c, and if that is blocked too, the point straight out from c at :math:`R^*`.
         """
         if centers.shape[1] == 0:  # no obstacle at all: an inactive latch (the law then rests)
@@ -379,14 +391,19 @@ class ObstacleAvoider(AnalyticPolicy):
             others = (rho > 0.0) & (np.arange(centers.shape[1]) != pick[:, None])
             blocked = self._blocked(a, (b_x, b_y), centers, big_r, others)
             if blocked.any():
-                m_x, m_y = self._outward(
-                    a, center, target_point(a, goal_xy, center, target, flip=True), target
-                )
-                scale = target / np.maximum(distance, _TINY)
+                # Blocked: the short step of the paper's R*, for the fallbacks too (a far B
+                # straight out, or on the other side, could lie in a neighbour's disk).
+                short = self.target_distance(distance, r, br)
+                s_x, s_y = self._outward(a, center, target_point(a, goal_xy, center, short), short)
+                short_blocked = self._blocked(a, (s_x, s_y), centers, big_r, others)
+                m_x, m_y = self._outward(a, center, target_point(a, goal_xy, center, short, flip=True), short)
+                scale = short / np.maximum(distance, _TINY)
                 r_x, r_y = c[:, 0] + (x - c[:, 0]) * scale, c[:, 1] + (y - c[:, 1]) * scale
                 mirror_blocked = self._blocked(a, (m_x, m_y), centers, big_r, others)
-                b_x = np.where(blocked, np.where(mirror_blocked, r_x, m_x), b_x)
-                b_y = np.where(blocked, np.where(mirror_blocked, r_y, m_y), b_y)
+                fallback_x = np.where(short_blocked, np.where(mirror_blocked, r_x, m_x), s_x)
+                fallback_y = np.where(short_blocked, np.where(mirror_blocked, r_y, m_y), s_y)
+                b_x = np.where(blocked, fallback_x, b_x)
+                b_y = np.where(blocked, fallback_y, b_y)
         return np.stack([c[:, 0], c[:, 1], x, y, b_x, b_y, active], axis=-1)
 
     def _outward(self, a: Point, center: Point, b: Point, target: Any) -> Point:

@@ -145,19 +145,18 @@ def test_singular_points():
 
 
 def test_latches_the_obstacle_that_triggered():
-    goal = (0.3, -3.0)  # off the middle, so that the two obstacles' latch distances differ
     scenario = Scenario(
-        obstacles=(Obstacle((0.0, 0.0), 0.5, 0.55), Obstacle((1.3, 0.0), 0.5, 0.55)), goal=goal
+        obstacles=(Obstacle((0.0, 0.0), 0.5, 0.55), Obstacle((1.3, 0.0), 0.5, 0.55)),
+        goal=(0.65, -3.0),
     )
     avoider = ObstacleAvoider()
-    a = (0.64, 0.0)
-    first, second = (avoider.latch_distance(a, goal, c, 0.5, 0.55) for c in ((0.0, 0.0), (1.3, 0.0)))
-    assert abs(first - second) > 5e-3
-    # Nearer the first obstacle now, but the predicted state would violate the second.
-    avoider.reset((*a, 0.0), scenario, trigger_state=(0.82, 0.0, 0.0))
-    assert math.dist(avoider.target, (1.3, 0.0)) == pytest.approx(second, abs=1e-9)
-    avoider.reset((*a, 0.0), scenario)
-    assert math.dist(avoider.target, (0.0, 0.0)) == pytest.approx(first, abs=1e-9)
+    # Nearer the first obstacle now, but the predicted state would violate the second. A is
+    # beyond R + m of either; the long chords run through the other's release disk, so B is the
+    # paper's short step: a margin beyond A.
+    avoider.reset((0.64, 0.0, 0.0), scenario, trigger_state=(0.82, 0.0, 0.0))
+    assert math.dist(avoider.target, (1.3, 0.0)) == pytest.approx(0.66 + 0.005, abs=1e-9)
+    avoider.reset((0.64, 0.0, 0.0), scenario)
+    assert math.dist(avoider.target, (0.0, 0.0)) == pytest.approx(0.64 + 0.005, abs=1e-9)
 
 
 def test_activation_beyond_r_pushes_further_out():
@@ -282,3 +281,31 @@ def test_the_supervisors_default_avoider_gets_the_declared_speed_bound_when_it_c
     assert (
         SupervisorWrapper(MultigoalUnicycleEnv(**disturbed), safe_controller=given).safe_controller is given
     )
+
+
+def test_a_blocked_far_target_falls_back_to_the_papers_short_step():
+    """Beyond R + m the latch distance is long; where its chord runs through a neighbour's release
+    disk, the fallbacks (the paper's B, its mirror, straight out) take the paper's short step, so
+    that B never lands in the neighbour (a layout found by review: B was 0.116 m inside it)."""
+    scenario = Scenario(
+        obstacles=(
+            Obstacle((1.754, 0.895), 0.24, 0.285),
+            Obstacle((0.31, -2.303), 0.449, 0.488),
+            Obstacle((-1.782, 1.83), 0.257, 0.318),
+            Obstacle((0.859, 1.008), 0.496, 0.539),
+        ),
+        goal=(0.0, 0.0),
+    )
+    avoider = ObstacleAvoider()
+    a = (1.4649, 1.0574)
+    avoider.reset((*a, 0.0), scenario)
+    b = avoider.target
+    assert math.dist(b, (0.859, 1.008)) > 0.539  # outside the neighbour's release disk
+    short = avoider.target_distance(math.dist(a, (1.754, 0.895)), 0.24, 0.285)
+    assert math.dist(b, (1.754, 0.895)) == pytest.approx(short, abs=1e-9)
+
+
+def test_no_clearing_target_when_the_goal_is_within_reach():
+    # |g - c| = 0.552 in (R, R + m): no straight way from the circle clears R + m; the paper's B.
+    a, goal, c = (0.0, 0.6 + 0.552), (0.0, 0.0), (0.0, 0.552)
+    assert clearing_distance(a, goal, c, 0.555, min_angle=0.2) == 0.0
