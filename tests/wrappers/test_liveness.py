@@ -34,15 +34,20 @@ def test_from_the_band_under_a_bounded_uniform_disturbance_every_run_reaches_the
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("bias", "seconds"), [(0.25, 30.0), (0.5, 60.0)])
-def test_under_a_constant_bias_every_run_ends_where_the_controller_alone_ends(bias, seconds):
+@pytest.mark.parametrize(
+    ("dt", "bias", "seconds"), [(0.05, 0.25, 30.0), (0.05, 0.5, 60.0), (0.2, 0.25, 60.0)]
+)
+def test_under_a_constant_bias_every_run_ends_where_the_controller_alone_ends(dt, bias, seconds):
     # Theorem 1's neighbourhood: a constant bias keeps the go-to-goal controller off the goal.
     # Supervised, every run ends within the farthest final distance of the unsupervised runs
     # (which cross the obstacle). Without the shield's grown release set (a hand-back where the
     # robust certificate takes over again at once) runs ended 1.35 m away at a bias of 0.25;
     # without the avoider's speed margin (its |p - c| ~ 0.6 m/s against 0.5 m/s), 30 of the 576
-    # ended up to 1.4 m away at 0.5.
-    alone = measure(0.05, "bias", bias, supervised=False, seconds=seconds)
-    supervised = measure(0.05, "bias", bias, supervised=True, seconds=seconds)
+    # ended up to 1.4 m away at 0.5. At dt = 0.2, with the paper's B for activations beyond R
+    # (a margin beyond A: a hair of progress per activation, undone by the bias), 130 runs ended
+    # up to 1.64 m away at 0.25 (ObstacleAvoider.latch_distance). At 0.5 some still end 1.13 m
+    # away, against 0.5 alone: not claimed (the README's erratum 2).
+    alone = measure(dt, "bias", bias, supervised=False, seconds=seconds)
+    supervised = measure(dt, "bias", bias, supervised=True, seconds=seconds)
     assert alone.violating > 0 and supervised.violating == 0
     assert supervised.final_max <= alone.final_max + 0.01
