@@ -18,6 +18,7 @@ import re
 from collections.abc import Callable
 
 __all__ = [
+    "RAY_LOCAL",
     "HelpFormatter",
     "add_ray_argument",
     "at_least",
@@ -132,6 +133,10 @@ def at_least(minimum: int) -> Callable[[str], int]:
     return parse
 
 
+RAY_LOCAL = "local"
+"""The Ray address that means a Ray instance started on this machine (``--ray`` alone)."""
+
+
 def add_ray_argument(parser: argparse.ArgumentParser, *, what: str) -> None:
     """``--ray [ADDRESS]``: run ``what`` on Ray; alone, on a local Ray instance (``"local"``).
 
@@ -141,7 +146,7 @@ def add_ray_argument(parser: argparse.ArgumentParser, *, what: str) -> None:
     parser.add_argument(
         "--ray",
         nargs="?",
-        const="local",
+        const=RAY_LOCAL,
         default=None,
         metavar="ADDRESS",
         help=f"distribute {what} over Ray (needs the [rllib] extra): alone, a local Ray instance; "

@@ -38,6 +38,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from ray.rllib.callbacks.callbacks import RLlibCallback
 
+from agents.cli import RAY_LOCAL
+
 if TYPE_CHECKING:
     from agents.train import TrainConfig
 
@@ -390,7 +392,7 @@ _CARD_SETTINGS = (
 )
 
 
-LOCAL = "local"
+LOCAL = RAY_LOCAL
 """The address of a Ray instance started on this machine (as ``None``)."""
 RAY_EXCLUDES = [".git", ".venv*", "results", "runs", "**/__pycache__", "*.egg-info", ".hypothesis"]
 """What is not shipped to a cluster with the project's directory."""

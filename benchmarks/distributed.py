@@ -19,12 +19,14 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
+from agents.cli import RAY_LOCAL
+
 __all__ = ["LOCAL", "map_jobs"]
 
 J = TypeVar("J")
 R = TypeVar("R")
 
-LOCAL = "local"
+LOCAL = RAY_LOCAL
 """The ``ray_address`` that starts a Ray instance on this machine."""
 
 
