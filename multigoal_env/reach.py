@@ -231,7 +231,7 @@ def _distance(ops: Ops, terms: tuple, x: Any, y: Any, cx: Any, cy: Any) -> Any:
     ex = a - end_x
     ey = b - end_y
     end = ops.sqrt(ex * ex + ey * ey)
-    nearest_end = ops.where(end < start, end, start)
+    nearest_end = ops.where(moving & (end < start), end, start)  # a robot that stands ends at its start
     big_y = turn * a
     big_x = length - turn * b
     big_h = ops.sqrt(big_y * big_y + big_x * big_x)

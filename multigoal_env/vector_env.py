@@ -292,10 +292,18 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
         self._autoreset[rows] = False
         return self._observe(), self._info(self._outputs)
 
-    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+    def step(
+        self, actions: Any, *, validated: bool = False
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """One step of every robot under ``actions`` ``(n, 2)`` (read by :meth:`read_actions`).
+
+        ``validated``: ``actions`` are already read (finite, ``(n, 2)``, within ``[-1, 1]``, as
+        :meth:`read_actions` returns them or their cast to the action dtype): a shield that has
+        read and certified them steps the environment without a second reading.
+        """
         if self._outputs is None:
             raise reset_needed("step()")
-        actions = self.read_actions(actions)
+        actions = np.asarray(actions, dtype=np.float64) if validated else self.read_actions(actions)
         v, omega = self.action_scaling.scale(actions[:, 0], actions[:, 1])
         if self.disturbance is not None:
             layouts = self.layouts

@@ -36,6 +36,7 @@ from wrappers.shielding import (
     check_shielded_env,
     read_nominal,
     read_nominal_batch,
+    step_base,
 )
 
 __all__ = ["FILTER_INFO_KEYS", "CBFSafetyFilter", "VectorCBFSafetyFilter"]
@@ -184,7 +185,7 @@ class VectorCBFSafetyFilter(VectorWrapper):
         applied = nominal.copy()
         if active.any():
             applied[active] = scaling.to_action(u[active, 0], u[active, 1]).astype(applied.dtype)
-        obs, rewards, terminated, truncated, info = self.env.step(applied)
+        obs, rewards, terminated, truncated, info = step_base(self.env, base, applied)
         acted = {
             "nominal_action": nominal,
             "applied_action": applied,

@@ -212,6 +212,12 @@ class StepCertificate:
         self.stop_is_safe = d_v == 0.0
         """Without speed disturbance a robot that stands (``v = 0``) stays put: standing is then
         certified in every safe state, whatever the turn rate."""
+        self._turn_reach = d_w * 0.5 * self.dt * self.dt
+        """:math:`D_ω\\,dt^2/2` [s], the tube radius per unit speed (:meth:`_reach`)."""
+        self._speed_reach = d_v * self.dt
+        """:math:`D_v\\,dt` [m], the tube radius at rest (:meth:`_reach`)."""
+        self._lower_rate = self.dt + self._turn_reach
+        """[s] The lower bound's loss per unit speed: the path's :math:`|v|\\,dt` and the tube's."""
 
     def __repr__(self) -> str:
         b = self.bound
@@ -302,7 +308,7 @@ class StepCertificate:
         :param smallest_rho: the smallest safety distance of the layout [m] (``inf`` without
             obstacles).
         """
-        bound = clearance - abs(v) * self.dt - self._reach(v)
+        bound = clearance - (abs(v) * self._lower_rate + self._speed_reach)
         if self.robust:
             bound = bound - self.margin(_HALF_PI, smallest_rho)
         return bound
@@ -324,8 +330,8 @@ class StepCertificate:
         return self._reach(self.max_speed) + self.margin(_HALF_PI, smallest_rho)
 
     def _reach(self, v: Any) -> Any:
-        b = self.bound
-        return b.speed * self.dt + abs(v) * b.turn_rate * 0.5 * self.dt * self.dt
+        """The tube radius :math:`r(v) = D_v\\,dt + |v|\\,D_ω\\,dt^2/2` [m], elementwise."""
+        return self._speed_reach + abs(v) * self._turn_reach
 
     # ------------------------------------------------------------------------------------------
     # One robot, plain floats

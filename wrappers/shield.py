@@ -427,8 +427,9 @@ class BatchPlant:
     ) -> np.ndarray:
         """Which of ``rows`` fail the certificate under ``actions``: the exact arc only for the
         robots whose step could use up their current ``clearance`` (the decision is the same)."""
-        standing = self.certificate.stop_is_safe & (actions[:, 0] == 0.0)  # certified: it stays put
+        stop_is_safe = self.certificate.stop_is_safe  # then a robot that stands is certified
         if clearance is None:
+            standing = stop_is_safe & (actions[:, 0] == 0.0)
             return ~((self._slack(rows, actions, layouts) >= CERTIFIED_SLACK) | standing)
         v = actions[:, 0].astype(np.float64) * self.scaling.max_speed
         smallest = math.inf  # the margin term needs the smallest safety distance only when robust
@@ -438,9 +439,11 @@ class BatchPlant:
         rejected = self.certificate.slack_lower_bound(clearance, v, smallest) < CERTIFIED_SLACK
         close = np.flatnonzero(rejected)
         if len(close):
-            exact = self._slack(rows[close], actions[close], _subset(layouts, close))
-            rejected[close] = ~(exact >= CERTIFIED_SLACK)
-        return rejected & ~standing
+            passed = self._slack(rows[close], actions[close], _subset(layouts, close)) >= CERTIFIED_SLACK
+            if stop_is_safe:
+                passed |= actions[close, 0] == 0.0
+            rejected[close] = ~passed
+        return rejected
 
     def rejects(self, nominal: np.ndarray, clearance: np.ndarray) -> np.ndarray:
         """Which robots' steps under ``nominal`` fail the certificate."""

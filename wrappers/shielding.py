@@ -41,6 +41,7 @@ __all__ = [
     "check_shielded_env",
     "read_nominal",
     "read_nominal_batch",
+    "step_base",
 ]
 
 IS_SHIELD = "is_shield"
@@ -119,8 +120,30 @@ def read_nominal(action: Any, dtype: Any) -> np.ndarray:
 
 
 def read_nominal_batch(base: Any, actions: Any) -> np.ndarray:
-    """A vector environment's nominal actions as it applies them: ``(n, 2)`` of the action dtype."""
-    return base.read_actions(actions).astype(base.single_action_space.dtype)
+    """A vector environment's nominal actions as it applies them: ``(n, 2)`` of the action dtype.
+
+    An array of that dtype and shape whose entries are all finite is clipped in its own dtype
+    (the bounds ±1 are exact in every float dtype, so this is the environment's reading cast
+    back, at a third of the cost); anything else goes through ``read_actions`` and its errors.
+    """
+    dtype = base.single_action_space.dtype
+    if (
+        isinstance(actions, np.ndarray)
+        and actions.dtype == dtype
+        and actions.shape == (base.num_envs, 2)
+        and np.isfinite(np.add.reduce(actions, axis=None, dtype=np.float64))  # (no overflow)
+    ):
+        return np.clip(actions, -1.0, 1.0)
+    return base.read_actions(actions).astype(dtype)
+
+
+def step_base(env: Any, base: Any, applied: np.ndarray) -> tuple:
+    """Step a vector shield's environment under its ``applied`` actions, already read: with no
+    second reading when the shield wraps the base environment itself (``validated=True``), and
+    through the wrappers in between otherwise (they may act on the step)."""
+    if env is base:
+        return base.step(applied, validated=True)
+    return env.step(applied)
 
 
 def add_vector_info(info: dict[str, Any], entries: dict[str, Any], mask: np.ndarray) -> None:

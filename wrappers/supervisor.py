@@ -85,13 +85,12 @@ def transition(
     """
     ops = ops_for(mode, switch_time, time, in_inner, leaves_outer, dwell_time)
     release = (mode == SAFE) & in_inner & (time >= switch_time + dwell_time - TIME_TOLERANCE)
-    # Integer selections as arithmetic on booleans (exact, and 5x faster than where on arrays).
-    mode = mode + release * (NOMINAL - mode)
+    mode = ops.where(release, NOMINAL, mode)
     engage = (mode == NOMINAL) & leaves_outer
     return Transition(
-        mode + engage * (SAFE - mode),
+        ops.where(engage, SAFE, mode),
         ops.where(release | engage, time, switch_time),
-        release * 1 + engage * 1,
+        release * 1 + engage,
         engage,
     )
 

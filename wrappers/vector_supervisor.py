@@ -16,7 +16,7 @@ from wrappers.shield import (
     ShieldSettings,
     check_safe_controller,
 )
-from wrappers.shielding import add_episode_counts, add_vector_info, check_shielded_env
+from wrappers.shielding import add_episode_counts, add_vector_info, check_shielded_env, step_base
 
 __all__ = ["VectorSupervisorWrapper"]
 
@@ -110,7 +110,7 @@ class VectorSupervisorWrapper(VectorWrapper):
         core = self.core
         decision = core.decide(actions, base.outputs, base.time, base.states)
         acted = core.step_info(decision)
-        obs, rewards, terminated, truncated, info = self.env.step(decision.applied)
+        obs, rewards, terminated, truncated, info = step_base(self.env, base, decision.applied)
         rewards = core.penalise(rewards, decision.overridden)
         if "final_info" in info:  # SAME_STEP autoreset: the step's own info, for the robots that ended
             info["final_info"].update({key: value.copy() for key, value in acted.items()})

@@ -296,3 +296,19 @@ def test_info_masks_and_reward_terms():
     np.testing.assert_allclose(total, rewards)
     np.testing.assert_allclose(info["reward_terms"]["time"], -0.05)
     assert math.isclose(float(info["time"][0]), 0.05)
+
+
+def test_a_validated_step_is_the_step_of_the_read_actions():
+    # What a shield hands down after reading (and certifying) the actions: the same step.
+    twins = [MultigoalUnicycleVectorEnv(6, scenario="clutter") for _ in range(2)]
+    for vec in twins:
+        vec.reset(seed=4)
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        raw = rng.uniform(-2.0, 2.0, (6, 2)).astype(np.float32)  # some beyond the box
+        read = twins[1].read_actions(raw).astype(np.float32)
+        plain, fast = twins[0].step(raw), twins[1].step(read, validated=True)
+        for a, b in zip(plain[:4], fast[:4], strict=True):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(twins[0].states, twins[1].states)
+        np.testing.assert_array_equal(plain[4]["episode_safety"]["cost"], fast[4]["episode_safety"]["cost"])

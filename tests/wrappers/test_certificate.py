@@ -41,7 +41,12 @@ def test_a_step_that_crosses_a_disk_and_leaves_it_is_refused():
 def test_at_d_0_standing_still_is_certified_in_every_safe_state(x, y, theta, w):
     assume(math.hypot(x - 0.5, y - 0.5) >= 0.5)
     cert = certificate(dt=0.2)
-    assert cert.slack((x, y, theta), 0.0, w * 6 * math.pi, ROWS) >= 0.0
+    assert cert.stop_is_safe  # the shield certifies standing at D = 0 (it stays where it is) ...
+    # ... and its slack is the start's clearance: on the circle, 0 to the rounding of a distance
+    # (the rotated end point of the closed form was 5.6e-17 inside at (0, 0.5, 3)).
+    slack = cert.slack((x, y, theta), 0.0, w * 6 * math.pi, ROWS)
+    assert slack == pytest.approx(math.hypot(x - 0.5, y - 0.5) - 0.5, abs=1e-15)
+    assert cert.slack((0.0, 0.5, 3.0), 0.0, 0.0, ROWS) == 0.0
 
 
 @settings(max_examples=60, deadline=None)

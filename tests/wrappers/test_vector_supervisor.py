@@ -155,3 +155,56 @@ def test_the_grown_layouts_follow_every_robots_new_layout_across_autoresets():
         np.testing.assert_array_equal(plant.safe_layouts.release_distances, layouts.release_distances)
         np.testing.assert_array_equal(plant.safe_layouts.centers, layouts.centers)
     assert restarts >= 64
+
+
+@pytest.mark.parametrize(
+    "actions",
+    [
+        np.array([[0.5, -0.25], [3.0, -7.0], [-0.0, 1.0]], dtype=np.float32),  # clipped, -0 kept
+        np.array([[3e38, 3e38], [3e38, 0.0], [0.0, 0.0]], dtype=np.float32),  # the sum overflows
+        np.array([[0.5, 0.5], [0.5, 0.5], [0.5, 0.5]]),  # float64: the env's reading, cast
+        [[1, 0], [0, 1], [2, -2]],
+    ],
+)
+def test_the_shields_reading_is_the_envs_reading_cast(actions):
+    from wrappers.shielding import read_nominal_batch
+
+    vec = MultigoalUnicycleVectorEnv(3)
+    read = read_nominal_batch(vec, actions)
+    expected = vec.read_actions(actions).astype(np.float32)
+    assert read.dtype == np.float32
+    np.testing.assert_array_equal(read, expected)
+    np.testing.assert_array_equal(np.signbit(read), np.signbit(expected))
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_the_shields_reading_refuses_what_the_env_refuses(bad):
+    from wrappers.shielding import read_nominal_batch
+
+    vec = MultigoalUnicycleVectorEnv(3)
+    actions = np.zeros((3, 2), dtype=np.float32)
+    actions[1, 0] = bad
+    with pytest.raises(ValueError, match=re.escape("row 1 is")):
+        read_nominal_batch(vec, actions)
+
+
+def test_a_wrapper_between_the_shield_and_the_env_still_sees_every_step():
+    # The shield steps the base env directly (no second reading) only when it wraps it itself;
+    # a wrapper in between (here Gymnasium's episode statistics) is stepped as before.
+    def make():
+        return gym.make_vec("MultigoalUnicycle-v0", num_envs=4, max_episode_steps=50)
+
+    inner = gym.wrappers.vector.RecordEpisodeStatistics(make())
+    shielded = VectorSupervisorWrapper(inner)
+    twin = VectorSupervisorWrapper(make())
+    shielded.reset(seed=2)
+    twin.reset(seed=2)
+    rng = np.random.default_rng(5)
+    ended = 0
+    for _ in range(300):
+        actions = rng.uniform(-1, 1, (4, 2)).astype(np.float32)
+        a, b = shielded.step(actions), twin.step(actions)
+        np.testing.assert_array_equal(a[0], b[0])
+        np.testing.assert_array_equal(a[4]["applied_action"], b[4]["applied_action"])
+        ended += int(np.sum(a[2] | a[3]))
+    assert ended > 0 and len(inner.return_queue) == ended
