@@ -301,8 +301,9 @@ class SinglePlant:
         rows = self.base.scenario.rows
         return min((row[2] for row in rows), default=math.inf)
 
-    def dwell_time(self) -> float:
-        return self.controller.dwell_time(self.safe_scenario)
+    def dwell_time(self, starting: bool, current: float) -> float:
+        """:math:`\tau_D` for the episode starting now (``current`` if it is not starting)."""
+        return self.controller.dwell_time(self.safe_scenario) if starting else current
 
     def latch(
         self, engaged: bool, states: Any, nominal: np.ndarray | None = None, in_x2: bool = False
@@ -449,8 +450,16 @@ class BatchPlant:
         """Which robots' steps under ``nominal`` fail the certificate."""
         return self._rejects(np.arange(len(nominal)), nominal, self.base.layouts, clearance)
 
-    def dwell_time(self) -> np.ndarray:
-        return self.controller.dwell_times(self.safe_layouts)
+    def dwell_time(self, starting: np.ndarray, current: np.ndarray) -> np.ndarray:
+        """:math:`\tau_D` per robot: the controller's for the robots ``starting`` an episode (for
+        their layouts only: a few robots restart on most steps), ``current`` for the others."""
+        rows = np.flatnonzero(starting)
+        if len(rows) == len(current):
+            return self.controller.dwell_times(self.safe_layouts)
+        dwell = current.copy()
+        if len(rows):
+            dwell[rows] = self.controller.dwell_times(_subset(self.safe_layouts, rows))
+        return dwell
 
     def latch(
         self,
@@ -621,7 +630,7 @@ class ShieldCore:
         where = ops_for(starting).where
         self.plant.refresh(starting)
         if self.settings.dwell_time is None:
-            self.dwell_time = where(starting, self.plant.dwell_time(), self.dwell_time)
+            self.dwell_time = self.plant.dwell_time(starting, self.dwell_time)
         in_x1 = self.plant.releasable(outputs)
         self.mode = where(starting, where(in_x1, NOMINAL, SAFE), self.mode)
         self.switch_time = where(starting, time, self.switch_time)

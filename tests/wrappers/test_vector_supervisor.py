@@ -208,3 +208,25 @@ def test_a_wrapper_between_the_shield_and_the_env_still_sees_every_step():
         np.testing.assert_array_equal(a[4]["applied_action"], b[4]["applied_action"])
         ended += int(np.sum(a[2] | a[3]))
     assert ended > 0 and len(inner.return_queue) == ended
+
+
+def test_each_robots_dwell_time_follows_its_layout_across_autoresets():
+    # tau_D is the avoider's for the robot's own layout; only the robots that restart get theirs
+    # anew (the clutter scenario redraws a layout at every reset).
+    env = VectorSupervisorWrapper(
+        gym.make_vec("MultigoalUnicycle-v0", num_envs=6, scenario="clutter", max_episode_steps=7)
+    )
+    env.reset(seed=3)
+    base, avoider = env.unwrapped, env.safe_controller
+    rng = np.random.default_rng(0)
+    changed, before = 0, None
+    for k in range(30):
+        if k == 3:  # two robots start anew: from now on the robots restart at different steps
+            env.reset(options={"reset_mask": np.array([True, False, True, False, False, False])})
+        expected = np.array([avoider.dwell_time(base.scenario(i)) for i in range(base.num_envs)])
+        np.testing.assert_allclose(env.dwell_time, expected, rtol=0, atol=1e-12)
+        if before is not None:
+            changed += int(np.sum(np.abs(expected - before) > 1e-9))
+        before = expected
+        env.step(rng.uniform(-1, 1, (6, 2)).astype(np.float32))
+    assert changed >= 3  # robots restarted into layouts of another dwell time
