@@ -299,11 +299,17 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
 
         ``validated``: ``actions`` are already read (finite, ``(n, 2)``, within ``[-1, 1]``, as
         :meth:`read_actions` returns them or their cast to the action dtype): a shield that has
-        read and certified them steps the environment without a second reading.
+        read and certified them steps the environment without a second reading (only their
+        finiteness is checked again, by one sum).
         """
         if self._outputs is None:
             raise reset_needed("step()")
-        actions = np.asarray(actions, dtype=np.float64) if validated else self.read_actions(actions)
+        if validated:
+            actions = np.asarray(actions, dtype=np.float64)
+            if not np.isfinite(np.add.reduce(actions, axis=None)):  # never a NaN into the state
+                actions = self.read_actions(actions)  # (raises, naming the row)
+        else:
+            actions = self.read_actions(actions)
         v, omega = self.action_scaling.scale(actions[:, 0], actions[:, 1])
         if self.disturbance is not None:
             layouts = self.layouts

@@ -284,6 +284,8 @@ class SinglePlant:
         a0, a1 = action.tolist()
         scaling = self.scaling
         v, omega = a0 * scaling.max_speed, a1 * scaling.max_turn_rate
+        if not (math.isfinite(v) and math.isfinite(omega)):  # a safe controller's NaN
+            return False
         certificate = self.certificate
         if certificate.stop_is_safe and v == 0.0:  # standing: the robot stays where it is
             return True
@@ -437,7 +439,8 @@ class BatchPlant:
         if self.certificate.robust:
             rho = layouts.safety_distances
             smallest = np.min(np.where(rho > 0.0, rho, np.inf), axis=1, initial=np.inf)
-        rejected = self.certificate.slack_lower_bound(clearance, v, smallest) < CERTIFIED_SLACK
+        bound = self.certificate.slack_lower_bound(clearance, v, smallest)
+        rejected = ~(bound >= CERTIFIED_SLACK)  # (a NaN bound is rejected)
         close = np.flatnonzero(rejected)
         if len(close):
             passed = self._slack(rows[close], actions[close], _subset(layouts, close)) >= CERTIFIED_SLACK
@@ -515,6 +518,7 @@ class BatchPlant:
         candidate = self.scaling.to_action(v, omega)
         if self.certify:
             ok = ~self._rejects(rows, candidate, layouts, None if clearance is None else clearance[rows])
+            ok &= np.isfinite(candidate).all(axis=1)  # a safe controller's NaN is never applied
             if not ok.all():
                 bad = np.flatnonzero(~ok)
                 bad_layouts = _subset(layouts, bad)

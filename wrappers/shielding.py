@@ -122,13 +122,15 @@ def read_nominal(action: Any, dtype: Any) -> np.ndarray:
 def read_nominal_batch(base: Any, actions: Any) -> np.ndarray:
     """A vector environment's nominal actions as it applies them: ``(n, 2)`` of the action dtype.
 
-    An array of that dtype and shape whose entries are all finite is clipped in its own dtype
-    (the bounds ±1 are exact in every float dtype, so this is the environment's reading cast
-    back, at a third of the cost); anything else goes through ``read_actions`` and its errors.
+    A plain array of that dtype and shape whose entries are all finite is clipped in its own
+    dtype (the bounds ±1 are exact in every float dtype, so this is the environment's reading
+    cast back, at a third of the cost); anything else (array subclasses, other dtypes, a subclass
+    of the environment with its own ``read_actions``) goes through ``read_actions`` and its errors.
     """
     dtype = base.single_action_space.dtype
     if (
-        isinstance(actions, np.ndarray)
+        type(actions) is np.ndarray  # not a subclass: a masked array's mask, a matrix's shape
+        and _native(base, "read_actions")
         and actions.dtype == dtype
         and actions.shape == (base.num_envs, 2)
         and np.isfinite(np.add.reduce(actions, axis=None, dtype=np.float64))  # (no overflow)
@@ -140,10 +142,19 @@ def read_nominal_batch(base: Any, actions: Any) -> np.ndarray:
 def step_base(env: Any, base: Any, applied: np.ndarray) -> tuple:
     """Step a vector shield's environment under its ``applied`` actions, already read: with no
     second reading when the shield wraps the base environment itself (``validated=True``), and
-    through the wrappers in between otherwise (they may act on the step)."""
-    if env is base:
+    through the wrappers in between otherwise (they may act on the step), or when the base is a
+    subclass with a ``step`` of its own."""
+    if env is base and _native(base, "step"):
         return base.step(applied, validated=True)
     return env.step(applied)
+
+
+def _native(base: Any, name: str) -> bool:
+    """Whether ``base`` has :class:`~multigoal_env.MultigoalUnicycleVectorEnv`'s own method
+    ``name`` (a subclass that overrides it keeps its own rules, and its signature)."""
+    from multigoal_env.vector_env import MultigoalUnicycleVectorEnv
+
+    return getattr(type(base), name, None) is getattr(MultigoalUnicycleVectorEnv, name)
 
 
 def add_vector_info(info: dict[str, Any], entries: dict[str, Any], mask: np.ndarray) -> None:

@@ -184,3 +184,23 @@ def test_make_vec_env_with_wrapper_class_and_subprocesses():
             obs, _, _, infos = vec.step(policy.predict(obs)[0])
         assert all("supervisor_mode" in info for info in infos)
         vec.close()
+
+
+@pytest.mark.parametrize("nan", [(math.nan, 0.0), (0.0, math.nan)])
+def test_a_safe_controllers_nan_is_never_applied(nan):
+    # Standing is certified at D = 0 whatever the turn rate, but not with a NaN turn rate: the
+    # fallback acts instead, and the env never sees the NaN (it would refuse it).
+    from agents import ObstacleAvoider
+
+    class NaNAvoider(ObstacleAvoider):
+        def act(self, state, scenario):
+            return nan
+
+    env = SupervisorWrapper(gym.make("MultigoalUnicycle-v0"), safe_controller=NaNAvoider())
+    env.reset(seed=0, options={"state": (0.5, 1.0 + 1e-9, -math.pi / 2)})  # on ρ, facing the centre
+    for _ in range(20):
+        _, _, terminated, _, info = env.step(np.array([1.0, 0.0], dtype=np.float32))
+        assert np.isfinite(env.unwrapped.state).all() and info["clearance"] >= 0.0
+        assert not (info["overridden"] and not info["fallback"])  # mode 2: always the fallback
+        if terminated:
+            break

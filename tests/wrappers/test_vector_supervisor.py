@@ -230,3 +230,92 @@ def test_each_robots_dwell_time_follows_its_layout_across_autoresets():
         before = expected
         env.step(rng.uniform(-1, 1, (6, 2)).astype(np.float32))
     assert changed >= 3  # robots restarted into layouts of another dwell time
+
+
+@pytest.mark.filterwarnings("ignore::PendingDeprecationWarning")  # np.matrix, on purpose
+@pytest.mark.parametrize("kind", ["masked", "matrix"])
+def test_array_subclasses_are_read_as_the_env_reads_them(kind):
+    # A masked array's mask would hide a robot from the certificate (its rejection masked away
+    # while the data under the mask is applied); a matrix's columns broadcast. Both are read as
+    # the env reads them: the plain data.
+    from wrappers.shielding import read_nominal_batch
+
+    data = np.array([[1.0, 0.2], [0.5, -0.5], [-2.0, 0.0]], dtype=np.float32)
+    actions = np.ma.masked_array(data, mask=[[True, False], [False, False], [False, False]])
+    if kind == "matrix":
+        actions = np.asmatrix(data)
+    vec = MultigoalUnicycleVectorEnv(3)
+    read = read_nominal_batch(vec, actions)
+    assert type(read) is np.ndarray and read.shape == (3, 2)
+    np.testing.assert_array_equal(read, vec.read_actions(data).astype(np.float32))
+
+
+def test_a_masked_action_does_not_hide_a_robot_from_the_shield():
+    env = VectorSupervisorWrapper(MultigoalUnicycleVectorEnv(8, scenario="clutter"))
+    obs, _ = env.reset(seed=1)
+    for _ in range(60):
+        action = adversarial(obs)
+        mask = np.zeros_like(action, dtype=bool)
+        mask[0, 0] = True
+        obs, _, _, _, info = env.step(np.ma.masked_array(action, mask=mask))
+        assert info["clearance"].min() >= 0.0 and info["certified"].all()
+
+
+class _NaNAvoider:
+    """The default avoider, with a NaN speed (or a NaN turn rate at rest) for robot 0."""
+
+    def __init__(self, which):
+        from agents import ObstacleAvoider
+
+        self.inner, self.which = ObstacleAvoider(), which
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def act_batch(self, states, latch, layouts=None):
+        v, omega = self.inner.act_batch(states, latch, layouts)
+        v, omega = v.copy(), omega.copy()
+        if self.which == "v":
+            v[0] = np.nan
+        else:
+            v[0], omega[0] = 0.0, np.nan  # standing, which D = 0 certifies: not with a NaN turn
+        return v, omega
+
+
+@pytest.mark.parametrize("which", ["v", "omega"])
+def test_a_safe_controllers_nan_is_never_applied(which):
+    env = VectorSupervisorWrapper(
+        MultigoalUnicycleVectorEnv(8, scenario="clutter"), safe_controller=_NaNAvoider(which)
+    )
+    obs, _ = env.reset(seed=1)
+    fell_back = 0
+    for _ in range(60):
+        obs, _, _, _, info = env.step(adversarial(obs))
+        assert np.isfinite(env.unwrapped.states).all() and np.isfinite(info["applied_action"]).all()
+        assert info["clearance"].min() >= 0.0
+        fell_back += int(info["fallback"][0])
+    assert fell_back > 0
+
+
+def test_a_validated_step_still_refuses_a_nan():
+    vec = MultigoalUnicycleVectorEnv(2)
+    vec.reset(seed=0)
+    states = vec.states.copy()
+    with pytest.raises(ValueError, match=re.escape("Expected `actions` to be finite, actually: row 1 is")):
+        vec.step(np.array([[0.0, 0.0], [np.nan, 0.0]], dtype=np.float32), validated=True)
+    np.testing.assert_array_equal(vec.states, states)
+
+
+def test_a_subclass_with_its_own_step_is_stepped_through_it():
+    class Logged(MultigoalUnicycleVectorEnv):
+        calls = 0
+
+        def step(self, actions):
+            Logged.calls += 1
+            return super().step(actions)
+
+    env = VectorSupervisorWrapper(Logged(3))
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step(np.zeros((3, 2), dtype=np.float32))
+    assert Logged.calls == 5
