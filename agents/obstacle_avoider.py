@@ -17,6 +17,9 @@ from multigoal_env.validation import is_real, non_negative
 __all__ = ["ObstacleAvoider", "obstacle_avoider_law", "outward_target", "target_point"]
 
 _TINY = 1e-12
+_TANGENT = 0.999
+"""The largest share of the goal's distance from c that the way from a far B to the goal is
+made to clear (:meth:`ObstacleAvoider.latch_distance`)."""
 
 
 def target_point(a: Point, goal: Point, center: Point, distance: Any, *, flip: Any = False) -> Point:
@@ -255,6 +258,8 @@ class ObstacleAvoider(AnalyticPolicy):
         ``(0, 1]``.
     :param scaling: the environment's action scaling, for :meth:`predict`.
     :param speed_margin: added to the speed law while driving [m/s], >= 0 (0: the paper's law).
+    :param clearing_margin: how much wider than :math:`R + m` the way from a far B to the goal
+        must clear the obstacle [m], >= 0 (:meth:`latch_distance`; 0: the release disk's own).
     """
 
     def __init__(
@@ -265,6 +270,7 @@ class ObstacleAvoider(AnalyticPolicy):
         margin: float = 0.1,
         scaling: ActionScaling | None = None,
         speed_margin: float = 0.0,
+        clearing_margin: float = 0.0,
     ) -> None:
         super().__init__(scaling=scaling)
         self.k2 = check_gain("k2", k2)
@@ -273,6 +279,7 @@ class ObstacleAvoider(AnalyticPolicy):
             raise ValueError(f"Expected `margin` in (0, 1], actually: {margin!r}")
         self.margin = float(margin)
         self.speed_margin = non_negative("speed_margin", speed_margin)
+        self.clearing_margin = non_negative("clearing_margin", clearing_margin)
         self.min_angle = 1.5 * self.epsilon * math.pi
         """β of :func:`outward_target`: 1.5 times the heading tolerance επ."""
         # The latch: obstacle (c_x, c_y), activation point A, target point B; arrays of one
@@ -282,7 +289,7 @@ class ObstacleAvoider(AnalyticPolicy):
     def __repr__(self) -> str:
         return (
             f"ObstacleAvoider(k2={self.k2:g}, epsilon={self.epsilon:g}, margin={self.margin:g}, "
-            f"speed_margin={self.speed_margin:g})"
+            f"speed_margin={self.speed_margin:g}, clearing_margin={self.clearing_margin:g})"
         )
 
     # ------------------------------------------------------------------------------------------
@@ -304,6 +311,16 @@ class ObstacleAvoider(AnalyticPolicy):
         price of ``y1``: up to 0.41 m over ``y1(A)`` for an activation 0.7 m from the paper's
         obstacle straight behind it (the ``[y1(B) - y1(A)]⁺`` term of condition (15)).
 
+        With a ``clearing_margin``, the way from B clears :math:`R + m` plus that margin (what
+        the shield's certificate keeps from a disk beyond what the grown release disk covers),
+        at most :data:`_TANGENT` of the goal's distance from c: when the goal lies within the
+        wider radius (a goal near the obstacle under a large declared bound), B is taken almost
+        square round the circle about the goal, from where the way to the goal passes the goal
+        square to :math:`c - g`, the widest berth a straight way to it can give. Without it, at
+        ``dt = 0.2`` under a bias of 0.5, the go-to-goal controller's approach from the paper's
+        clearing point was refused each time near the goal and the activations cycled: runs
+        ended up to 1.13 m from the goal, where the controller alone ends within 0.5 m.
+
         :param a: the activation point A [m].
         :param goal: the goal g [m].
         :param center: the obstacle centre c [m].
@@ -315,7 +332,14 @@ class ObstacleAvoider(AnalyticPolicy):
         distance = ops.hypot(a_x - c_x, a_y - c_y)
         paper = big_r + self.margin * (big_r - rho)
         target = self.target_distance(distance, rho, big_r)
-        clear = clearing_distance(a, goal, center, paper, min_angle=self.min_angle)
+        reach = paper
+        if self.clearing_margin:
+            # The way to clear is wider; when the goal lies within it, no straight way clears it,
+            # and the widest berth is the way that passes the goal square to c - g (just inside
+            # that limit, where asin stays well conditioned). A goal within R + m keeps the paper's B.
+            goal_distance = ops.hypot(c_x - goal[0], c_y - goal[1])
+            reach = ops.maximum(paper, ops.minimum(paper + self.clearing_margin, _TANGENT * goal_distance))
+        clear = clearing_distance(a, goal, center, reach, min_angle=self.min_angle)
         return ops.where(distance > paper, ops.maximum(target, clear), target)
 
     def dwell_time(self, scenario: Any) -> float:

@@ -96,6 +96,7 @@ class Ops:
     """An angle wrapped to ``[-pi, pi)``."""
     where: Callable[[Any, Any, Any], Any]
     maximum: Callable[[Any, Any], Any]
+    minimum: Callable[[Any, Any], Any]
     clip: Callable[[Any, Any, Any], Any]
 
 
@@ -112,6 +113,7 @@ SCALAR = Ops(
     wrap=_scalar_wrap,
     where=_scalar_where,
     maximum=max,
+    minimum=min,
     clip=_scalar_clip,
 )
 
@@ -128,6 +130,7 @@ ARRAY = Ops(
     wrap=_array_wrap,
     where=np.where,
     maximum=np.maximum,
+    minimum=np.minimum,
     clip=np.clip,
 )
 

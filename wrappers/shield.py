@@ -35,6 +35,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from agents.obstacle_avoider import ObstacleAvoider
 from multigoal_env.dynamics import flow
 from multigoal_env.mathops import ARRAY, ops_for
 from multigoal_env.scenario import LayoutBatch
@@ -182,6 +183,19 @@ class ShieldSettings:
         shield certifies (the predictive trigger), so that a speed disturbance within the bound
         cannot slow it below the paper's law; 0 for the paper's reactive rule."""
         return certificate.bound.speed if self.predictive else 0.0
+
+    def clearing_margin(self, certificate: StepCertificate) -> float:
+        """The clearing margin of the default avoider [m]: the certificate's
+        :attr:`~wrappers.certificate.StepCertificate.clearing_margin` when the shield certifies
+        (the predictive trigger), 0 for the paper's reactive rule."""
+        return certificate.clearing_margin if self.predictive else 0.0
+
+    def default_avoider(self, certificate: StepCertificate) -> Any:
+        """The default safe controller: an :class:`agents.ObstacleAvoider` with default gains and
+        the margins of :meth:`speed_margin` and :meth:`clearing_margin`."""
+        return ObstacleAvoider(
+            speed_margin=self.speed_margin(certificate), clearing_margin=self.clearing_margin(certificate)
+        )
 
 
 class Decision:

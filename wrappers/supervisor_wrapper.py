@@ -8,7 +8,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.utils import RecordConstructorArgs
 
-from agents.obstacle_avoider import ObstacleAvoider
 from multigoal_env.env import MultigoalUnicycleEnv
 from wrappers.shield import (
     TRIGGERS,
@@ -47,8 +46,9 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
     :param safe_controller: the mode-2 controller, a :class:`wrappers.shield.SafeController`
         (``reset(state, scenario, trigger_state=...)``, ``act(state, scenario) -> (v, ω)``,
         ``dwell_time(scenario)``), checked at construction (``TypeError`` naming what is missing);
-        an :class:`agents.ObstacleAvoider` by default (with ``speed_margin`` the declared
-        speed bound under the predictive trigger).
+        an :class:`agents.ObstacleAvoider` by default (under the predictive trigger with
+        ``speed_margin`` the declared speed bound and ``clearing_margin`` the certificate's:
+        :meth:`wrappers.shield.ShieldSettings.default_avoider`).
     :param dwell_time: ``τ_D`` [s]; ``None`` derives it from the safe controller's gains and the
         scenario at every reset (:meth:`agents.ObstacleAvoider.dwell_time`, 0.741 s on the paper
         scenario).
@@ -87,7 +87,7 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
         )
         certificate = settings.certificate(base)
         if safe_controller is None:
-            safe_controller = ObstacleAvoider(speed_margin=settings.speed_margin(certificate))
+            safe_controller = settings.default_avoider(certificate)
         self.safe_controller = check_safe_controller(safe_controller, batched=False)
         self.trigger = settings.trigger
         self.override_penalty = settings.override_penalty

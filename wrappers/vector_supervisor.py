@@ -7,7 +7,6 @@ from typing import Any
 import numpy as np
 from gymnasium.vector import VectorWrapper
 
-from agents.obstacle_avoider import ObstacleAvoider
 from multigoal_env.vector_env import MultigoalUnicycleVectorEnv
 from wrappers.shield import (
     BatchPlant,
@@ -34,8 +33,8 @@ class VectorSupervisorWrapper(VectorWrapper):
     :param env: the native vector environment.
     :param safe_controller: the mode-2 controller, a :class:`wrappers.shield.BatchSafeController`
         (checked at construction, ``TypeError`` naming what is missing); an
-        :class:`agents.ObstacleAvoider` with default gains by default (``speed_margin``: the
-        declared speed bound under the predictive trigger).
+        :class:`agents.ObstacleAvoider` with default gains by default (its margins those of
+        :meth:`wrappers.shield.ShieldSettings.default_avoider`).
     :param dwell_time: ``τ_D`` [s], or ``None`` for the avoider's, per robot and layout.
     :param trigger: ``"predictive"`` or ``"reactive"``.
     :param override_penalty: subtracted from the reward of overridden steps.
@@ -63,7 +62,7 @@ class VectorSupervisorWrapper(VectorWrapper):
         )
         certificate = settings.certificate(base)
         if safe_controller is None:
-            safe_controller = ObstacleAvoider(speed_margin=settings.speed_margin(certificate))
+            safe_controller = settings.default_avoider(certificate)
         self.safe_controller = check_safe_controller(safe_controller, batched=True)
         self.trigger = settings.trigger
         self.override_penalty = settings.override_penalty

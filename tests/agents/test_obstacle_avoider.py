@@ -263,6 +263,55 @@ def test_the_speed_margin_adds_to_the_speed_law_only_while_driving():
         ObstacleAvoider(speed_margin=-0.1)
 
 
+def way_to_goal_clearance(b, goal, c):
+    """The least distance from c of the segment from B to the goal."""
+    b, goal, c = (np.asarray(p, dtype=float) for p in (b, goal, c))
+    u = goal - b
+    t = np.clip(np.dot(c - b, u) / np.dot(u, u), 0.0, 1.0)
+    return float(np.linalg.norm(b + t * u - c))
+
+
+def test_the_clearing_margin_widens_the_way_and_stops_at_the_tangent_limit():
+    c = (0.5, 0.5)
+    bearing = math.radians(140.0)  # behind the paper obstacle, 0.7 from c, in X1
+    a = (0.5 + 0.7 * math.cos(bearing), 0.5 + 0.7 * math.sin(bearing))
+    for margin in (0.0, 0.05):  # the goal (0.707 from c) lies beyond R + m + margin
+        avoider = ObstacleAvoider(clearing_margin=margin)
+        avoider.reset((*a, 0.0), PAPER)
+        assert way_to_goal_clearance(avoider.target, (0.0, 0.0), c) > 0.555 + margin
+    # A margin that would reach past the goal: the way passes the goal almost square to c - g,
+    # at _TANGENT of the goal's distance, and no farther round than that.
+    avoider = ObstacleAvoider(clearing_margin=0.265)
+    avoider.reset((*a, 0.0), PAPER)
+    b = avoider.target
+    d = math.dist((0.0, 0.0), c)
+    assert 0.999 * d < way_to_goal_clearance(b, (0.0, 0.0), c) <= d + 1e-12
+    assert math.dist(b, (0.0, 0.0)) == pytest.approx(math.dist(a, (0.0, 0.0)))  # on the circle about the goal
+    # a goal within R + m keeps the paper's B, whatever the margin
+    inside = Scenario(obstacles=(Obstacle((0.0, 0.552), 0.5, 0.55),), goal=(0.0, 0.0))
+    for margin in (0.0, 0.265):
+        avoider = ObstacleAvoider(clearing_margin=margin)
+        avoider.reset((0.0, 1.152, 0.0), inside)
+        assert math.dist(avoider.target, (0.0, 0.552)) == pytest.approx(0.605)
+    with pytest.raises(ValueError, match=re.escape("`clearing_margin`")):
+        ObstacleAvoider(clearing_margin=-0.1)
+
+
+@given(bearing=angles, distance=st.floats(0.56, 2.0), margin=st.floats(0.0, 0.5))
+def test_the_batch_latch_equals_the_single_latch_with_a_clearing_margin(bearing, distance, margin):
+    from multigoal_env.scenario import LayoutBatch
+
+    avoider = ObstacleAvoider(clearing_margin=margin)
+    state = (0.5 + distance * math.cos(bearing), 0.5 + distance * math.sin(bearing), 0.0)
+    avoider.reset(state, PAPER)
+    single = avoider.target
+    layouts = LayoutBatch.empty(1, 1)
+    layouts.centers[0, 0] = (0.5, 0.5)
+    layouts.safety_distances[0, 0], layouts.release_distances[0, 0] = 0.5, 0.55
+    rows = avoider.latch_batch(np.array([state]), layouts, np.array([state]))
+    np.testing.assert_allclose(rows[0, 4:6], single, rtol=0, atol=1e-12)
+
+
 def test_the_supervisors_default_avoider_gets_the_declared_speed_bound_when_it_certifies():
     from multigoal_env import MultigoalUnicycleVectorEnv, UniformDisturbance
     from wrappers import SupervisorWrapper, VectorSupervisorWrapper
@@ -277,6 +326,20 @@ def test_the_supervisors_default_avoider_gets_the_declared_speed_bound_when_it_c
     assert reactive.safe_controller.speed_margin == 0.0  # the paper's rule, the paper's law
     nominal = SupervisorWrapper(MultigoalUnicycleEnv(**disturbed), disturbance_bound=0)
     assert nominal.safe_controller.speed_margin == 0.0
+    # and the certificate's clearing margin: r(v_max) + M_0, 0 where it does not certify or
+    # without a bound
+    robust = SupervisorWrapper(MultigoalUnicycleEnv(**disturbed))
+    certificate = robust.core.plant.certificate
+    expected = (
+        certificate.bound.speed * certificate.dt * 2
+        + 2 * (certificate.max_speed * certificate.bound.turn_rate * 0.5 * certificate.dt**2)
+        + certificate.bound.speed * certificate.bound.turn_rate * 0.5 * certificate.dt**2
+    )
+    assert robust.safe_controller.clearing_margin == pytest.approx(expected)
+    assert VectorSupervisorWrapper(
+        MultigoalUnicycleVectorEnv(2, **disturbed)
+    ).safe_controller.clearing_margin == pytest.approx(expected)
+    assert reactive.safe_controller.clearing_margin == nominal.safe_controller.clearing_margin == 0.0
     given = ObstacleAvoider()
     assert (
         SupervisorWrapper(MultigoalUnicycleEnv(**disturbed), safe_controller=given).safe_controller is given

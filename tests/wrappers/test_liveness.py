@@ -35,7 +35,7 @@ def test_from_the_band_under_a_bounded_uniform_disturbance_every_run_reaches_the
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    ("dt", "bias", "seconds"), [(0.05, 0.25, 30.0), (0.05, 0.5, 60.0), (0.2, 0.25, 60.0)]
+    ("dt", "bias", "seconds"), [(0.05, 0.25, 30.0), (0.05, 0.5, 60.0), (0.2, 0.25, 60.0), (0.2, 0.5, 60.0)]
 )
 def test_under_a_constant_bias_every_run_ends_where_the_controller_alone_ends(dt, bias, seconds):
     # Theorem 1's neighbourhood: a constant bias keeps the go-to-goal controller off the goal.
@@ -45,8 +45,10 @@ def test_under_a_constant_bias_every_run_ends_where_the_controller_alone_ends(dt
     # without the avoider's speed margin (its |p - c| ~ 0.6 m/s against 0.5 m/s), 30 of the 576
     # ended up to 1.4 m away at 0.5. At dt = 0.2, with the paper's B for activations beyond R
     # (a margin beyond A: a hair of progress per activation, undone by the bias), 130 runs ended
-    # up to 1.64 m away at 0.25 (ObstacleAvoider.latch_distance). At 0.5 some still end 1.13 m
-    # away, against 0.5 alone: not claimed (the README's erratum 2).
+    # up to 1.64 m away at 0.25 (ObstacleAvoider.latch_distance). At 0.5 the goal lies inside
+    # the zone the certificate keeps from the disk (0.207 m against r + M_0 = 0.235 m): with the
+    # way from a far B clearing only the release disk, the approach was refused near the goal
+    # each time and runs ended up to 1.13 m away; the clearing margin takes B square round.
     alone = measure(dt, "bias", bias, supervised=False, seconds=seconds)
     supervised = measure(dt, "bias", bias, supervised=True, seconds=seconds)
     assert alone.violating > 0 and supervised.violating == 0
