@@ -234,7 +234,11 @@ class ObstacleAvoider(AnalyticPolicy):
       round each time, and the go-to-goal controller's next step was refused again: at
       ``dt = 0.2`` under a constant bias of 0.25, whose drift while the robot turned in place
       undid that hair, 130 of the 576 band starts of ``python -m benchmarks.liveness`` ended up to
-      1.64 m from the goal, where the controller alone ends within 0.25 m; now none does.
+      1.64 m from the goal, where the controller alone ends within 0.25 m; now none does. With a
+      ``clearing_margin`` (what the supervisor wrappers give their default avoider under a
+      declared bound) that way clears the certificate's reach too, up to the tangent limit when
+      the goal lies within it (:meth:`latch_distance`; at a bias of 0.5 runs ended 1.13 m away
+      without it, within 0.5 m as alone with it).
     * **Every obstacle is seen.** If the segment A→B passes through the release disk of another
       obstacle (a tight layout, where the paper's construction does not apply), B is taken on the
       other side of the line goal–c, and if that is blocked too, straight out from c at
