@@ -228,7 +228,8 @@ class ObstacleAvoider(AnalyticPolicy):
       at least as far from c as the point of the circle about the goal from which the straight
       way to the goal clears the release disk (:meth:`latch_distance`, :func:`clearing_distance`;
       behind the obstacle turned outwards, off that circle, so that ``y1`` grows there: up to
-      0.41 m on the paper scenario). If its chord runs through another obstacle's release disk,
+      0.41 m on the paper scenario without a declared bound, more with one, where the grown disk
+      and the clearing margin put B farther out). If its chord runs through another obstacle's release disk,
       the paper's short step is taken instead, with its fallbacks.
       With B only a margin beyond A, a robot behind the obstacle was handed back a hair further
       round each time, and the go-to-goal controller's next step was refused again: at
@@ -304,8 +305,10 @@ class ObstacleAvoider(AnalyticPolicy):
         ops = ops_for(activation_distance, rho, big_r)
         return ops.maximum(big_r, activation_distance) + self.margin * (big_r - rho)
 
-    def latch_distance(self, a: Point, goal: Point, center: Point, rho: Any, big_r: Any) -> Any:
-        """The distance from c of the latched B (elementwise): :meth:`target_distance`, and for an
+    def latch_distance(
+        self, a: Point, goal: Point, center: Point, rho: Any, big_r: Any, clearing_margin: float | None = None
+    ) -> Any:
+        r"""The distance from c of the latched B (elementwise): :meth:`target_distance`, and for an
         activation point beyond the paper's :math:`R + m` (predictive triggering at a large
         ``dt``, disturbances) at least :func:`clearing_distance` of :math:`R + m`: where the
         chord A→B heads out steeply enough, B is on the circle about the goal, from where the
@@ -313,14 +316,19 @@ class ObstacleAvoider(AnalyticPolicy):
         from there heads out), and :func:`outward_target` turns B outwards, off the circle, at
         that distance from c. The activation then moves the robot well round the obstacle at the
         price of ``y1``: up to 0.41 m over ``y1(A)`` for an activation 0.7 m from the paper's
-        obstacle straight behind it (the ``[y1(B) - y1(A)]⁺`` term of condition (15)).
+        obstacle straight behind it (the ``[y1(B) - y1(A)]⁺`` term of condition (15)); more under
+        a declared bound, where the obstacle grows and the clearing margin widens the way.
 
-        With a ``clearing_margin``, the way from B clears :math:`R + m` plus that margin (what
-        the shield's certificate keeps from a disk beyond what the grown release disk covers),
+        With a ``clearing_margin``, the way from B clears :math:`R + m` plus that margin (the
+        shield gives its certificate's reach at full speed, :math:`r(v_{\max}) + M_0`: more than
+        the grown release disk covers where the goal's room capped the growth),
         at most :data:`_TANGENT` of the goal's distance from c: when the goal lies within the
         wider radius (a goal near the obstacle under a large declared bound), B is taken almost
-        square round the circle about the goal, from where the way to the goal passes the goal
-        square to :math:`c - g`, the widest berth a straight way to it can give. Without it, at
+        square round the circle about the goal (about 99° from :math:`c - g` with the default
+        gains), from where the way to the goal comes no closer to c than the goal itself, the
+        widest berth a straight way to it can give. If that far B is blocked by another
+        obstacle's release disk, the B of the release disk alone is tried before the paper's
+        short step. Without it, at
         ``dt = 0.2`` under a bias of 0.5, the go-to-goal controller's approach from the paper's
         clearing point was refused each time near the goal and the activations cycled: runs
         ended up to 1.13 m from the goal, where the controller alone ends within 0.5 m.
@@ -330,6 +338,7 @@ class ObstacleAvoider(AnalyticPolicy):
         :param center: the obstacle centre c [m].
         :param rho: ρ [m].
         :param big_r: R [m].
+        :param clearing_margin: the margin to use [m] (default: :attr:`clearing_margin`).
         """
         (a_x, a_y), (c_x, c_y) = a, center
         ops = ops_for(a_x, a_y, c_x, c_y, rho, big_r)
@@ -337,12 +346,13 @@ class ObstacleAvoider(AnalyticPolicy):
         paper = big_r + self.margin * (big_r - rho)
         target = self.target_distance(distance, rho, big_r)
         reach = paper
-        if self.clearing_margin:
+        extra = self.clearing_margin if clearing_margin is None else clearing_margin
+        if extra:
             # The way to clear is wider; when the goal lies within it, no straight way clears it,
             # and the widest berth is the way that passes the goal square to c - g (just inside
             # that limit, where asin stays well conditioned). A goal within R + m keeps the paper's B.
             goal_distance = ops.hypot(c_x - goal[0], c_y - goal[1])
-            reach = ops.maximum(paper, ops.minimum(paper + self.clearing_margin, _TANGENT * goal_distance))
+            reach = ops.maximum(paper, ops.minimum(paper + extra, _TANGENT * goal_distance))
         clear = clearing_distance(a, goal, center, reach, min_angle=self.min_angle)
         return ops.where(distance > paper, ops.maximum(target, clear), target)
 
@@ -418,6 +428,14 @@ class ObstacleAvoider(AnalyticPolicy):
         if centers.shape[1] > 1:
             others = (rho > 0.0) & (np.arange(centers.shape[1]) != pick[:, None])
             blocked = self._blocked(a, (b_x, b_y), centers, big_r, others)
+            if blocked.any() and self.clearing_margin:
+                # A wider way is blocked more often: first the way that clears the release disk
+                # only (without it, robots between two obstacles cycled on the short step).
+                plain = self.latch_distance(a, goal_xy, center, r, br, clearing_margin=0.0)
+                p_x, p_y = self._outward(a, center, target_point(a, goal_xy, center, plain), plain)
+                plain_ok = blocked & ~self._blocked(a, (p_x, p_y), centers, big_r, others)
+                b_x, b_y = np.where(plain_ok, p_x, b_x), np.where(plain_ok, p_y, b_y)
+                blocked = blocked & ~plain_ok
             if blocked.any():
                 # Blocked: the short step of the paper's R*, for the fallbacks too (a far B
                 # straight out, or on the other side, could lie in a neighbour's disk).

@@ -333,9 +333,10 @@ class StepCertificate:
     def clearing_margin(self) -> float:
         r"""[m] How far from a safety disk a certified step's end must at least stay, at full
         speed: the tube :math:`r(v_{\max})` and the recovery margin :math:`M_0` (0 without a
-        declared bound). The shield's default avoider makes the way from a far B to the goal
-        clear the release disk by this much more (``ObstacleAvoider(clearing_margin=...)``)."""
-        return self._reach(self.max_speed) + self.base_margin
+        declared bound; the tube alone without a speed bound, where (C2) is not needed). The
+        shield's default avoider makes the way from a far B to the goal clear the release disk by
+        this much more (``ObstacleAvoider(clearing_margin=...)``)."""
+        return self._reach(self.max_speed) + (self.base_margin if self.robust else 0.0)
 
     def _reach(self, v: Any) -> Any:
         """The tube radius :math:`r(v) = D_v\\,dt + |v|\\,D_ω\\,dt^2/2` [m], elementwise."""

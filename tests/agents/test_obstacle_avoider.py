@@ -340,6 +340,14 @@ def test_the_supervisors_default_avoider_gets_the_declared_speed_bound_when_it_c
         MultigoalUnicycleVectorEnv(2, **disturbed)
     ).safe_controller.clearing_margin == pytest.approx(expected)
     assert reactive.safe_controller.clearing_margin == nominal.safe_controller.clearing_margin == 0.0
+    # a turn-rate bound only: (C2) is not needed, the margin is the tube alone, as the allowance
+    turn_only = SupervisorWrapper(
+        MultigoalUnicycleEnv(disturbance=UniformDisturbance(speed=0.0, turn_rate=0.5), dt=0.2)
+    )
+    certificate = turn_only.core.plant.certificate
+    assert not certificate.robust
+    assert turn_only.safe_controller.clearing_margin == pytest.approx(certificate.release_allowance(0.5))
+    assert turn_only.safe_controller.clearing_margin == pytest.approx(3.0 * 0.5 * 0.5 * 0.2**2)
     given = ObstacleAvoider()
     assert (
         SupervisorWrapper(MultigoalUnicycleEnv(**disturbed), safe_controller=given).safe_controller is given
@@ -372,3 +380,35 @@ def test_no_clearing_target_when_the_goal_is_within_reach():
     # |g - c| = 0.552 in (R, R + m): no straight way from the circle clears R + m; the paper's B.
     a, goal, c = (0.0, 0.6 + 0.552), (0.0, 0.0), (0.0, 0.552)
     assert clearing_distance(a, goal, c, 0.555, min_angle=0.2) == 0.0
+
+
+def test_a_blocked_wide_way_falls_back_to_the_release_disks_own_before_the_short_step():
+    # A wider way is blocked by a neighbour more often; where the way that clears the release
+    # disk only is free, that B is taken, not the paper's short step (on which robots between
+    # two obstacles cycled). Random activations beyond R + m in clutter layouts.
+    rng = np.random.default_rng(7)
+    plain, wide = ObstacleAvoider(), ObstacleAvoider(clearing_margin=0.265)
+    short_only_wide = compared = 0
+    for seed in range(60):
+        env = MultigoalUnicycleEnv(scenario="clutter")
+        env.reset(seed=seed)
+        scenario = env.scenario
+        for _ in range(12 if scenario.rows else 0):
+            cx, cy, rho, big_r = scenario.rows[rng.integers(len(scenario.rows))]
+            bearing, gap = rng.uniform(-math.pi, math.pi), rng.uniform(0.01, 0.3)
+            radius = big_r + 0.1 * (big_r - rho) + gap
+            state = (cx + radius * math.cos(bearing), cy + radius * math.sin(bearing), 0.0)
+            if any(math.dist(state[:2], (x, y)) <= r for x, y, _, r in scenario.rows):
+                continue  # inside another release disk: not an activation beyond R + m
+            targets = []
+            for avoider in (plain, wide):
+                avoider.reset(state, scenario)
+                c = tuple(avoider._latch[0, 0:2])
+                row = next(r for r in scenario.rows if math.isclose(r[0], c[0]) and math.isclose(r[1], c[1]))
+                short = avoider.target_distance(math.dist(state[:2], c), row[2], row[3])
+                targets.append(math.isclose(math.dist(avoider.target, c), short, abs_tol=1e-9))
+                for x, y, _, r in scenario.rows:  # B is never inside a release disk
+                    assert (x, y) == c or math.dist(avoider.target, (x, y)) >= r - 1e-9
+            compared += 1
+            short_only_wide += targets[1] and not targets[0]
+    assert compared > 300 and short_only_wide == 0
