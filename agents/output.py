@@ -63,19 +63,26 @@ def write_atomically(path: Path, writer: Callable[[Path], None]) -> Path:
     """Call ``writer(tmp)`` on a temporary file beside ``path``, then rename it to ``path``.
 
     The temporary name keeps the suffix (matplotlib picks the format from it). On any error,
-    or an interrupt, the temporary file is removed and ``path`` is left as it was.
+    or an interrupt, the temporary file is removed and ``path`` is left as it was. The file is
+    created with interrupts held, inside the ``try`` that removes it: a SIGINT that arrives
+    during the ``open`` system call is handled as soon as it returns, inside ``mkstemp``, before
+    the name is known, and left the file behind (``tests/test_fault_injection.py`` found a
+    ``.model-best.*.zip`` in a CI run).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    tmp = Path(name)
+    tmp: Path | None = None
     try:
+        with interrupts_held():  # delivered at the end of the block, where `tmp` is known
+            fd, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+            os.close(fd)
+            tmp = Path(name)
         writer(tmp)
         os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes it private; give it a normal file's mode
         os.replace(tmp, path)
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
         raise
     return path
 

@@ -103,3 +103,26 @@ def test_verify_set_catches_a_changed_or_extra_file(tmp_path):
     with pytest.raises(ValueError, match=re.escape("extra ['extra']")):
         verify_set(target)
     json.loads((target / MANIFEST).read_text())
+
+
+def test_an_interrupt_as_the_temporary_file_is_created_leaves_nothing(tmp_path, monkeypatch):
+    # A SIGINT that arrives during mkstemp's open() is handled as soon as it returns, inside
+    # mkstemp, before write_atomically knows the name: it left `.name.XXXX.zip` behind (found by
+    # tests/test_fault_injection.py in CI). The signal is raised here right after the open.
+    import signal
+    import tempfile
+
+    from agents import output
+
+    real = tempfile.mkstemp
+
+    def interrupted_mkstemp(*args, **kwargs):
+        created = real(*args, **kwargs)
+        signal.raise_signal(signal.SIGINT)  # the default handler raises KeyboardInterrupt here
+        return created
+
+    monkeypatch.setattr(output.tempfile, "mkstemp", interrupted_mkstemp)
+    target = tmp_path / "model.zip"
+    with pytest.raises(KeyboardInterrupt):
+        output.write_atomically(target, lambda tmp: tmp.write_text("model"))
+    assert list(tmp_path.iterdir()) == []
