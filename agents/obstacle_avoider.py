@@ -326,12 +326,12 @@ class ObstacleAvoider(AnalyticPolicy):
         wider radius (a goal near the obstacle under a large declared bound), B is taken almost
         square round the circle about the goal (about 99° from :math:`c - g` with the default
         gains), from where the way to the goal comes no closer to c than the goal itself, the
-        widest berth a straight way to it can give. If that far B is blocked by another
-        obstacle's release disk, the B of the release disk alone is tried before the paper's
-        short step. Without it, at
-        ``dt = 0.2`` under a bias of 0.5, the go-to-goal controller's approach from the paper's
-        clearing point was refused each time near the goal and the activations cycled: runs
-        ended up to 1.13 m from the goal, where the controller alone ends within 0.5 m.
+        widest berth a straight way to it can give. Without the margin, at ``dt = 0.2`` under a
+        bias of 0.5, the go-to-goal controller's approach from the release disk's clearing point
+        was refused each time near the goal and the activations cycled: runs ended up to 1.13 m
+        from the goal, where the controller alone ends within 0.5 m. If the far B is blocked by
+        another obstacle's release disk, the B of the release disk alone is tried before the
+        paper's short step.
 
         :param a: the activation point A [m].
         :param goal: the goal g [m].
@@ -349,7 +349,7 @@ class ObstacleAvoider(AnalyticPolicy):
         extra = self.clearing_margin if clearing_margin is None else clearing_margin
         if extra:
             # The way to clear is wider; when the goal lies within it, no straight way clears it,
-            # and the widest berth is the way that passes the goal square to c - g (just inside
+            # and the widest berth is a way that comes no closer to c than the goal (just inside
             # that limit, where asin stays well conditioned). A goal within R + m keeps the paper's B.
             goal_distance = ops.hypot(c_x - goal[0], c_y - goal[1])
             reach = ops.maximum(paper, ops.minimum(paper + extra, _TANGENT * goal_distance))
