@@ -86,6 +86,8 @@ def outward_target(a: Point, center: Point, b: Point, distance: Any, *, min_angl
     u_x, u_y = b_x - a_x, b_y - a_y
     u_len = ops.maximum(ops.hypot(u_x, u_y), _TINY)
     steep_enough = (u_x * n_x + u_y * n_y) >= u_len * math.sin(min_angle)
+    if not ops.any(steep_enough ^ True):
+        return b_x, b_y
     # Rotate n_A by ±(π/2 - β), towards B's side of the normal line: cos = sin β, sin = ±cos β.
     side = ops.where(n_x * u_y - n_y * u_x >= 0.0, 1.0, -1.0)
     along, across = math.sin(min_angle), side * math.cos(min_angle)
@@ -156,24 +158,43 @@ def obstacle_avoider_law(
     :param in_release_set: whether the robot is in X1 (every :math:`|p - c_k| \\ge R_k`).
     :param speed_margin: added to the speed law while driving [m/s] (see :class:`ObstacleAvoider`).
     """
-    (x, y, theta), (c_x, c_y), (a_x, a_y), (b_x, b_y) = pose, center, activation, target
-    e_x, e_y = center if exit_center is None else exit_center
-    ops = ops_for(x, y, theta, c_x, c_y, a_x, a_y, b_x, b_y, e_x, e_y, in_release_set)
-    tolerance = epsilon * math.pi
-    to_b_x, to_b_y = b_x - x, b_y - y
-    alpha = ops.wrap(ops.atan2(to_b_y, to_b_x) - theta)
-    # Not yet past the line through B perpendicular to A→B: still on the way to B.
-    en_route = to_b_x * (b_x - a_x) + to_b_y * (b_y - a_y) > 0.0
-    v_b = ops.where(abs(alpha) <= tolerance, ops.hypot(x - c_x, y - c_y) + speed_margin, 0.0)
-    omega_b = k2 * alpha + ops.sin(alpha) * v_b / ops.maximum(ops.hypot(to_b_x, to_b_y), _TINY)
+    exit_center = center if exit_center is None else exit_center
+    v_b, omega_b, en_route = _toward_target(pose, center, activation, target, k2, epsilon, speed_margin)
+    v_out, omega_out = _out_of_disk(pose, exit_center, k2, epsilon, speed_margin)
+    ops = ops_for(v_b, v_out, in_release_set)
     # Past B: at rest in X1; outside it, straight out of the release disk the robot is in.
-    out_x, out_y = x - e_x, y - e_y
-    alpha_out = ops.wrap(ops.atan2(out_y, out_x) - theta)
-    v_out = ops.where(abs(alpha_out) <= tolerance, ops.hypot(out_x, out_y) + speed_margin, 0.0)
     push = in_release_set ^ True
     v = ops.where(en_route, v_b, ops.where(push, v_out, 0.0))
-    omega = ops.where(en_route, omega_b, ops.where(push, k2 * alpha_out, 0.0))
+    omega = ops.where(en_route, omega_b, ops.where(push, omega_out, 0.0))
     return v, omega
+
+
+def _toward_target(
+    pose: Pose, c: Point, a: Point, b: Point, k2: float, epsilon: float, margin: float
+) -> tuple:
+    """The law's way to B from the latched c, A and B, ``(v, ω)``, and whether the robot is still
+    on it (not yet past the line through B perpendicular to A→B), elementwise; ``margin`` is the
+    speed margin."""
+    (x, y, theta), (c_x, c_y), (a_x, a_y), (b_x, b_y) = pose, c, a, b
+    ops = ops_for(x, y, theta, c_x, c_y, a_x, a_y, b_x, b_y)
+    to_b_x, to_b_y = b_x - x, b_y - y
+    alpha = ops.wrap(ops.atan2(to_b_y, to_b_x) - theta)
+    en_route = to_b_x * (b_x - a_x) + to_b_y * (b_y - a_y) > 0.0
+    v_b = ops.where(abs(alpha) <= epsilon * math.pi, ops.hypot(x - c_x, y - c_y) + margin, 0.0)
+    omega_b = k2 * alpha + ops.sin(alpha) * v_b / ops.maximum(ops.hypot(to_b_x, to_b_y), _TINY)
+    return v_b, omega_b, en_route
+
+
+def _out_of_disk(
+    pose: Pose, exit_center: Point, k2: float, epsilon: float, speed_margin: float
+) -> tuple[Any, Any]:
+    """The law past B outside X1, ``(v, ω)``: straight out from ``exit_center``, elementwise."""
+    (x, y, theta), (e_x, e_y) = pose, exit_center
+    ops = ops_for(x, y, theta, e_x, e_y)
+    out_x, out_y = x - e_x, y - e_y
+    alpha_out = ops.wrap(ops.atan2(out_y, out_x) - theta)
+    v_out = ops.where(abs(alpha_out) <= epsilon * math.pi, ops.hypot(out_x, out_y) + speed_margin, 0.0)
+    return v_out, k2 * alpha_out
 
 
 def _segment_distance(p: Point, q: Point, c: Point) -> Any:
@@ -345,6 +366,9 @@ class ObstacleAvoider(AnalyticPolicy):
         distance = ops.hypot(a_x - c_x, a_y - c_y)
         paper = big_r + self.margin * (big_r - rho)
         target = self.target_distance(distance, rho, big_r)
+        far = distance > paper
+        if not ops.any(far):
+            return target
         reach = paper
         extra = self.clearing_margin if clearing_margin is None else clearing_margin
         if extra:
@@ -354,7 +378,7 @@ class ObstacleAvoider(AnalyticPolicy):
             goal_distance = ops.hypot(c_x - goal[0], c_y - goal[1])
             reach = ops.maximum(paper, ops.minimum(paper + extra, _TANGENT * goal_distance))
         clear = clearing_distance(a, goal, center, reach, min_angle=self.min_angle)
-        return ops.where(distance > paper, ops.maximum(target, clear), target)
+        return ops.where(far, ops.maximum(target, clear), target)
 
     def dwell_time(self, scenario: Any) -> float:
         r"""The dwell time :math:`\tau_D` that Theorem 2 asks of this controller (erratum 3).
@@ -417,9 +441,12 @@ class ObstacleAvoider(AnalyticPolicy):
         if centers.shape[1] == 0:  # no obstacle at all: an inactive latch (the law then rests)
             zero = np.zeros_like(x)
             return np.stack([zero, zero, x, y, x, y, zero], axis=-1)
-        rows = np.arange(len(x))
-        pick = np.zeros(len(x), dtype=np.intp) if centers.shape[1] == 1 else np.argmin(clearances, axis=-1)
-        c, r, br = centers[rows, pick], rho[rows, pick], big_r[rows, pick]
+        if centers.shape[1] == 1:
+            c, r, br = centers[:, 0], rho[:, 0], big_r[:, 0]
+        else:
+            rows = np.arange(len(x))
+            pick = np.argmin(clearances, axis=-1)
+            c, r, br = centers[rows, pick], rho[rows, pick], big_r[rows, pick]
         active = r > 0.0
         distance = np.hypot(x - c[:, 0], y - c[:, 1])
         a, center, goal_xy = (x, y), (c[:, 0], c[:, 1]), (goal[..., 0], goal[..., 1])
@@ -473,9 +500,11 @@ class ObstacleAvoider(AnalyticPolicy):
         :meth:`act_batch`.
         """
         centers, rho = layouts.centers, layouts.safety_distances
-        probe_x, probe_y = trigger_states[:, 0, None], trigger_states[:, 1, None]
-        clearance = np.sqrt((centers[..., 0] - probe_x) ** 2 + (centers[..., 1] - probe_y) ** 2) - rho
-        clearance = np.where(rho > 0.0, clearance, np.inf)
+        clearance = None  # with one obstacle slot there is nothing to choose
+        if centers.shape[1] > 1:
+            probe_x, probe_y = trigger_states[:, 0, None], trigger_states[:, 1, None]
+            clearance = np.sqrt((centers[..., 0] - probe_x) ** 2 + (centers[..., 1] - probe_y) ** 2) - rho
+            clearance = np.where(rho > 0.0, clearance, np.inf)
         return self._latch_rows(
             states[:, 0], states[:, 1], layouts.goals, centers, rho, layouts.release_distances, clearance
         )
@@ -491,26 +520,30 @@ class ObstacleAvoider(AnalyticPolicy):
         """
         c_x, c_y, a_x, a_y, b_x, b_y, active = latch.T
         pose = (states[:, 0], states[:, 1], states[:, 2])
-        exit_center, in_x1 = (c_x, c_y), True
-        if layouts is not None and layouts.centers.shape[1]:
-            centers = layouts.centers
-            margin = np.hypot(centers[..., 0] - pose[0][:, None], centers[..., 1] - pose[1][:, None])
-            margin = np.where(layouts.safety_distances > 0.0, margin - layouts.release_distances, np.inf)
-            worst = np.argmin(margin, axis=-1)
-            rows = np.arange(len(worst))
-            in_x1 = margin[rows, worst] >= 0.0
-            exit_center = (centers[rows, worst, 0], centers[rows, worst, 1])
-        v, omega = obstacle_avoider_law(
-            pose,
-            (c_x, c_y),
-            (a_x, a_y),
-            (b_x, b_y),
-            k2=self.k2,
-            epsilon=self.epsilon,
-            exit_center=exit_center,
-            in_release_set=in_x1,
-            speed_margin=self.speed_margin,
+        # obstacle_avoider_law, with the law past B evaluated only for the robots past B.
+        k2, epsilon, speed_margin = self.k2, self.epsilon, self.speed_margin
+        v, omega, en_route = _toward_target(
+            pose, (c_x, c_y), (a_x, a_y), (b_x, b_y), k2, epsilon, speed_margin
         )
+        past = np.flatnonzero(~en_route)
+        if len(past):
+            v[past] = omega[past] = 0.0  # at rest in X1 (the latched release distance, without layouts)
+            if layouts is not None and layouts.centers.shape[1]:
+                x, y = pose[0][past], pose[1][past]
+                centers = layouts.centers[past]
+                margin = np.hypot(centers[..., 0] - x[:, None], centers[..., 1] - y[:, None])
+                margin = np.where(
+                    layouts.safety_distances[past] > 0.0, margin - layouts.release_distances[past], np.inf
+                )
+                worst = np.argmin(margin, axis=-1)
+                rows = np.arange(len(past))
+                push = np.flatnonzero(~(margin[rows, worst] >= 0.0))  # outside X1
+                if len(push):
+                    exit_center = (centers[push, worst[push], 0], centers[push, worst[push], 1])
+                    robots = past[push]
+                    v[robots], omega[robots] = _out_of_disk(
+                        (x[push], y[push], pose[2][robots]), exit_center, k2, epsilon, speed_margin
+                    )
         return np.where(active > 0.0, v, 0.0), np.where(active > 0.0, omega, 0.0)
 
     def reset(self, state: Any, scenario: Any, *, trigger_state: Any = None) -> None:

@@ -46,17 +46,34 @@ def _array_cos_sin(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _array_sinc(x: np.ndarray) -> np.ndarray:
-    # sin(x)/x = (tan(u)/u) / (1 + tan²u) with u = x/2: no cancellation. At u = 0 exactly, u is
-    # replaced by 1e-300, whose tangent is itself: the ratio is 1 with no 0/0 (any other u is
-    # left as it is, since adding 0 changes nothing).
-    u = 0.5 * np.asarray(x, dtype=np.float64)
-    u = u + (u == 0.0) * 1e-300
+    # sin(x)/x = (tan(u)/u) / (1 + tan²u) with u = |x|/2 (the ratio is even): no cancellation.
+    # A u below 1e-300 (0 included) is raised to 1e-300, whose tangent is itself: the ratio is 1
+    # there with no 0/0, as it is to rounding for every u that small.
+    u = np.maximum(np.abs(x) * 0.5, 1e-300)
     t = np.tan(u)
     return (t / u) / (1.0 + t * t)
 
 
+def _array_cos_sin_sinc(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    # The three from one tangent t = tan(u), u = x/2 (x >= 0; raised to 2e-300 as in _array_sinc,
+    # so that at x = 0 the sine is 2e-300 where it is 0: below any length the laws compare it with).
+    u = np.maximum(x * 0.5, 1e-300)
+    t = np.tan(u)
+    t2 = t * t
+    inverse = 1.0 / (1.0 + t2)
+    return (1.0 - t2) * inverse, (t + t) * inverse, (t / u) * inverse
+
+
+def _array_any(x: np.ndarray) -> Any:
+    return x.any()  # the method: a third of np.any's time on the small arrays of a law
+
+
 def _scalar_cos_sin(x: float) -> tuple[float, float]:
     return math.cos(x), math.sin(x)
+
+
+def _scalar_cos_sin_sinc(x: float) -> tuple[float, float, float]:
+    return math.cos(x), math.sin(x), _scalar_sinc(x)
 
 
 def _scalar_wrap(angle: float) -> float:
@@ -92,12 +109,17 @@ class Ops:
     """``sin(x) / x``, with the value 1 at 0 (unnormalised, unlike ``numpy.sinc``)."""
     cos_sin: Callable[[Any], tuple[Any, Any]]
     """``(cos x, sin x)``."""
+    cos_sin_sinc: Callable[[Any], tuple[Any, Any, Any]]
+    """``(cos x, sin x, sin(x) / x)`` for ``x >= 0``, in one evaluation for arrays (where the sine
+    of 0 comes out as 2e-300)."""
     wrap: Callable[[Any], Any]
     """An angle wrapped to ``[-pi, pi)``."""
     where: Callable[[Any, Any, Any], Any]
     maximum: Callable[[Any, Any], Any]
     minimum: Callable[[Any, Any], Any]
     clip: Callable[[Any, Any, Any], Any]
+    any: Callable[[Any], bool]
+    """Whether any element is true (a law skips a branch that no element takes)."""
 
 
 SCALAR = Ops(
@@ -110,11 +132,13 @@ SCALAR = Ops(
     log=math.log,
     sinc=_scalar_sinc,
     cos_sin=_scalar_cos_sin,
+    cos_sin_sinc=_scalar_cos_sin_sinc,
     wrap=_scalar_wrap,
     where=_scalar_where,
     maximum=max,
     minimum=min,
     clip=_scalar_clip,
+    any=bool,
 )
 
 ARRAY = Ops(
@@ -127,11 +151,13 @@ ARRAY = Ops(
     log=np.log,
     sinc=_array_sinc,
     cos_sin=_array_cos_sin,
+    cos_sin_sinc=_array_cos_sin_sinc,
     wrap=_array_wrap,
     where=np.where,
     maximum=np.maximum,
     minimum=np.minimum,
     clip=np.clip,
+    any=_array_any,
 )
 
 

@@ -196,6 +196,14 @@ class ObservationSpec:
         scale = self.observation_range
         return tuple(f.padding * scale if f.per_range else f.padding for f in OBSTACLE_SLOT)
 
+    @cached_property
+    def padding_rows(self) -> np.ndarray:
+        """:attr:`padding` for every slot, ``(6 K, 1)`` ``float32``, read-only: the rows of empty
+        slots at the end of the observation, for a batch in one assignment."""
+        rows = np.array(self.padding * self.n_observed_obstacles, dtype=np.float32)[:, None]
+        rows.flags.writeable = False
+        return rows
+
     def space(self) -> spaces.Box:
         """The ``Box`` of the layout (a new one at every call: a space carries its own RNG)."""
         return spaces.Box(low=self.low, high=self.high, dtype=np.float32)
@@ -326,8 +334,8 @@ def encode_batch(
         np.clip(rows[start:stop], low[start:stop], high[start:stop], out=rows[start:stop])
     safety_distances = layouts.safety_distances
     k = min(safety_distances.shape[1], slots)
-    for slot in range(k, slots):
-        _pad(rows, slot, spec)
+    if k < slots:  # slots beyond every layout's obstacles: padding for all robots
+        rows[_slot_start(k) :] = spec.padding_rows[: FEATURES_PER_OBSTACLE * (slots - k)]
     if k > 0:
         _encode_obstacles(rows, x, y, cos_t, sin_t, layouts, distances, k, spec)
     return rows.T

@@ -179,8 +179,7 @@ def _step_terms(ops: Ops, theta: Any, v: Any, omega: Any, dt: float) -> tuple:
     sign_lateral = sign_v * ops.where(omega < 0.0, -1.0, 1.0)
     length = abs(v) * dt  # V
     turn = abs(omega) * dt  # Φ
-    cos_half, sin_half = ops.cos_sin(0.5 * turn)
-    sinc_half = ops.sinc(0.5 * turn)
+    cos_half, sin_half, sinc_half = ops.cos_sin_sinc(0.5 * turn)
     chord = length * sinc_half
     moving = length > 0.0
     # With V = 0 the interior candidate is never used; adding 1 to its denominator there keeps the

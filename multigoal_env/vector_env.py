@@ -329,9 +329,9 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
         if restart is not None and len(restart):
             self._restart(restart)
             restarted = self.states[restart].copy()
-        states = self.states
-        start = states.copy()
-        x, y, theta = flow(states[:, 0], states[:, 1], states[:, 2], v, omega, self.dt)
+        start = self.states  # kept as the step's start: the new states go into a new array
+        x, y, theta = flow(start[:, 0], start[:, 1], start[:, 2], v, omega, self.dt)
+        states = self.states = np.empty_like(start)
         states[:, 0], states[:, 1], states[:, 2] = x, y, ARRAY.wrap(theta)
         self.steps += 1
         before = self._outputs

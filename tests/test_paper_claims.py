@@ -226,11 +226,9 @@ def check_alignment_decays(alpha0=0.12, dt=0.0005, seconds=0.25):
     np.testing.assert_allclose(alphas, alpha0 * np.exp(-5.0 * t), atol=2e-3 * abs(alpha0))
 
 
-def release_on_x2(mode, switch_time, time, in_inner, leaves_outer, dwell_time):
+def release_on_x2(plant, outputs):
     """Eq. (9) with the release set X1 replaced by X2: no hysteresis."""
-    from wrappers.supervisor import transition
-
-    return transition(mode, switch_time, time, leaves_outer ^ True, leaves_outer, dwell_time)
+    return outputs.in_x2
 
 
 def printed_feed_forward_law(pose, center, activation, target, *, k2, epsilon, **kwargs):
@@ -270,7 +268,8 @@ def apply_mutant(monkeypatch, mutant):
     if mutant == "no dwell time":
         monkeypatch.setattr(agents.obstacle_avoider.ObstacleAvoider, "dwell_time", lambda self, scenario: 0.0)
     elif mutant == "release on X2":
-        monkeypatch.setattr(wrappers.shield, "transition", release_on_x2)
+        monkeypatch.setattr(wrappers.shield.SinglePlant, "releasable", release_on_x2)
+        monkeypatch.setattr(wrappers.shield.BatchPlant, "releasable", release_on_x2)
     elif mutant == "B off the circle about the goal":
         monkeypatch.setattr(agents.obstacle_avoider, "target_point", straight_out_target)
     else:

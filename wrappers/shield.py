@@ -42,7 +42,7 @@ from multigoal_env.scenario import LayoutBatch
 from multigoal_env.validation import non_negative
 from wrappers.certificate import StepCertificate, resolve_bound
 from wrappers.shielding import SHIELD_STEP_KEYS, read_nominal, read_nominal_batch
-from wrappers.supervisor import NOMINAL, SAFE, transition
+from wrappers.supervisor import NOMINAL, SAFE, releases, transition
 
 __all__ = [
     "INFO_KEYS",
@@ -308,9 +308,10 @@ class SinglePlant:
         base = self.base
         return certificate.slack(base.state, v, omega, base.scenario.rows) >= CERTIFIED_SLACK
 
-    def rejects(self, nominal: np.ndarray, clearance: float) -> bool:
-        """Whether the step under ``nominal`` fails the certificate."""
-        return not self.certified(nominal, clearance)
+    def rejects(self, nominal: np.ndarray, clearance: float, decides: bool = True) -> bool:
+        """Whether the step under ``nominal`` fails the certificate (checked only if it ``decides``:
+        False otherwise)."""
+        return bool(decides) and not self.certified(nominal, clearance)
 
     @property
     def smallest_rho(self) -> float:
@@ -440,10 +441,16 @@ class BatchPlant:
         )
 
     def _rejects(
-        self, rows: np.ndarray, actions: np.ndarray, layouts: Any, clearance: np.ndarray | None
+        self,
+        rows: np.ndarray,
+        actions: np.ndarray,
+        layouts: Any,
+        clearance: np.ndarray | None,
+        among: np.ndarray | None = None,
     ) -> np.ndarray:
         """Which of ``rows`` fail the certificate under ``actions``: the exact arc only for the
-        robots whose step could use up their current ``clearance`` (the decision is the same)."""
+        robots whose step could use up their current ``clearance`` (the decision is the same),
+        and, given ``among`` (a mask of ``rows``), only for those (the others: False)."""
         stop_is_safe = self.certificate.stop_is_safe  # then a robot that stands is certified
         if clearance is None:
             standing = stop_is_safe & (actions[:, 0] == 0.0)
@@ -455,6 +462,8 @@ class BatchPlant:
             smallest = np.min(np.where(rho > 0.0, rho, np.inf), axis=1, initial=np.inf)
         bound = self.certificate.slack_lower_bound(clearance, v, smallest)
         rejected = ~(bound >= CERTIFIED_SLACK)  # (a NaN bound is rejected)
+        if among is not None:
+            rejected &= among
         close = np.flatnonzero(rejected)
         if len(close):
             passed = self._slack(rows[close], actions[close], _subset(layouts, close)) >= CERTIFIED_SLACK
@@ -463,9 +472,12 @@ class BatchPlant:
             rejected[close] = ~passed
         return rejected
 
-    def rejects(self, nominal: np.ndarray, clearance: np.ndarray) -> np.ndarray:
-        """Which robots' steps under ``nominal`` fail the certificate."""
-        return self._rejects(np.arange(len(nominal)), nominal, self.base.layouts, clearance)
+    def rejects(
+        self, nominal: np.ndarray, clearance: np.ndarray, decides: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Which robots' steps under ``nominal`` fail the certificate, among those it ``decides``
+        for (a mask; every robot by default; the others: False, not checked)."""
+        return self._rejects(np.arange(len(nominal)), nominal, self.base.layouts, clearance, decides)
 
     def dwell_time(self, starting: np.ndarray, current: np.ndarray) -> np.ndarray:
         """:math:`\tau_D` per robot: the controller's for the robots ``starting`` an episode (for
@@ -488,14 +500,13 @@ class BatchPlant:
         """Latch the safe controller for the robots engaged now, at the states that left X2."""
         rows = np.flatnonzero(engaged)
         if len(rows):
-            base = self.base
-            trigger = states[rows]
+            engaged_states = trigger = states[rows]
             if nominal is not None:
                 predicted = self._predict(rows, nominal[rows])
                 trigger = np.where(in_x2[rows, None], predicted, trigger)
-            fresh = self.controller.latch_batch(base.states[rows], _subset(self.safe_layouts, rows), trigger)
+            fresh = self.controller.latch_batch(engaged_states, _subset(self.safe_layouts, rows), trigger)
             if self.latch_rows is None or self.latch_rows.shape[1:] != fresh.shape[1:]:
-                self.latch_rows = np.zeros((base.num_envs, *fresh.shape[1:]))
+                self.latch_rows = np.zeros((self.base.num_envs, *fresh.shape[1:]))
             self.latch_rows[rows] = fresh
 
     def _predict(self, rows: np.ndarray, actions: np.ndarray) -> np.ndarray:
@@ -668,10 +679,16 @@ class ShieldCore:
         nominal = plant.read(action)
         in_x2 = outputs.in_x2
         leaves = in_x2 ^ True  # not in X2 (for a bool or a bool array)
-        if self.settings.predictive:
-            leaves = leaves | plant.rejects(nominal, outputs.clearance)
         releasable = plant.releasable(outputs)
-        step = transition(self.mode, self.switch_time, time, releasable, leaves, self.dwell_time)
+        release = releases(self.mode, self.switch_time, time, releasable, self.dwell_time)
+        if self.settings.predictive:
+            # The nominal step's certificate decides only where the nominal action may act (mode 1
+            # after this instant's release) and the state itself is in X2: only there is it checked.
+            decides = in_x2 & ((self.mode == NOMINAL) | release)
+            leaves = leaves | plant.rejects(nominal, outputs.clearance, decides)
+        step = transition(
+            self.mode, self.switch_time, time, releasable, leaves, self.dwell_time, release=release
+        )
         self.mode, self.switch_time = step.mode, step.switch_time
         self.switch_count = self.switch_count + step.switches
         # The state that left X2: the predicted one while the current one is inside (predictive).

@@ -133,7 +133,7 @@ def read_nominal_batch(base: Any, actions: Any) -> np.ndarray:
         and _native(base, "read_actions")
         and actions.dtype == dtype
         and actions.shape == (base.num_envs, 2)
-        and np.isfinite(np.add.reduce(actions, axis=None, dtype=np.float64))  # (no overflow)
+        and np.isfinite(actions).all()
     ):
         return np.clip(actions, -1.0, 1.0)
     return base.read_actions(actions).astype(dtype)

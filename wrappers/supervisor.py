@@ -38,7 +38,7 @@ from typing import Any, Generic, NamedTuple, TypeVar
 from multigoal_env.mathops import ops_for
 from multigoal_env.validation import non_negative
 
-__all__ = ["NOMINAL", "SAFE", "Supervisor", "Transition", "transition"]
+__all__ = ["NOMINAL", "SAFE", "Supervisor", "Transition", "releases", "transition"]
 
 NOMINAL = 1
 """Mode 1: the nominal controller acts."""
@@ -65,6 +65,12 @@ class Transition(NamedTuple):
     """Whether mode 2 was (re-)entered at this instant: a new activation to latch."""
 
 
+def releases(mode: Any, switch_time: Any, time: Any, in_inner: Any, dwell_time: Any) -> Any:
+    """Whether mode 2 hands control back at ``time``: in :math:`X_1`, with :math:`\\tau_D` passed
+    since ``t_j`` (elementwise; the arguments are those of :func:`transition`)."""
+    return (mode == SAFE) & in_inner & (time >= switch_time + dwell_time - TIME_TOLERANCE)
+
+
 def transition(
     mode: Any,
     switch_time: Any,
@@ -72,6 +78,8 @@ def transition(
     in_inner: Any,
     leaves_outer: Any,
     dwell_time: Any,
+    *,
+    release: Any = None,
 ) -> Transition:
     """One decision of eq. (9) at ``time``, elementwise.
 
@@ -80,11 +88,14 @@ def transition(
         switch_time: the time ``t_j`` of the last switch.
         time: now.
         in_inner: whether the state is in :math:`X_1`.
-        leaves_outer: whether the state, or its look-ahead, is outside :math:`X_2`.
+        leaves_outer: whether the state, or its look-ahead, is outside :math:`X_2`. It decides
+            only where the mode is :data:`NOMINAL` after the release: elsewhere any value will do.
         dwell_time: :math:`\\tau_D`.
+        release: :func:`releases` of the same arguments, if the caller has it already.
     """
     ops = ops_for(mode, switch_time, time, in_inner, leaves_outer, dwell_time)
-    release = (mode == SAFE) & in_inner & (time >= switch_time + dwell_time - TIME_TOLERANCE)
+    if release is None:
+        release = releases(mode, switch_time, time, in_inner, dwell_time)
     mode = ops.where(release, NOMINAL, mode)
     engage = (mode == NOMINAL) & leaves_outer
     return Transition(

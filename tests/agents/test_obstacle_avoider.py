@@ -412,3 +412,31 @@ def test_a_blocked_wide_way_falls_back_to_the_release_disks_own_before_the_short
             compared += 1
             short_only_wide += targets[1] and not targets[0]
     assert compared > 300 and short_only_wide == 0
+
+
+@given(seed=st.integers(0, 2**32 - 1), margin=st.sampled_from([0.0, 0.3]))
+def test_act_batch_is_the_law_robot_by_robot_on_the_way_and_past_b(seed, margin):
+    """The batch evaluates the law past B only for the robots past it: the same actions as the
+    law for each robot (on the way to B, at rest in X1, pushed out of the disk it is in)."""
+    from multigoal_env.scenario import ClutterGenerator, LayoutBatch
+
+    rng = np.random.default_rng(seed)
+    scenarios = [ClutterGenerator().sample(rng) for _ in range(24)]
+    layouts = LayoutBatch.from_scenarios(scenarios)
+    avoider = ObstacleAvoider(speed_margin=margin)
+    starts = np.column_stack([rng.uniform(-1.5, 1.5, (24, 2)), rng.uniform(-math.pi, math.pi, 24)])
+    latch = avoider.latch_batch(starts[:, :2], layouts, starts[:, :2])
+    # Robots moved from A: some still on the way, some past B (inside a release disk or not).
+    b = latch[:, 4:6]
+    states = starts.copy()
+    states[:, :2] = b + rng.normal(0.0, 0.3, (24, 2))
+    states[::3, :2] = starts[::3, :2]
+    v, omega = avoider.act_batch(states, latch, layouts)
+    past = 0
+    for i, scenario in enumerate(scenarios):
+        avoider._latch = latch[i : i + 1]
+        expected = avoider.act(states[i], scenario)
+        assert (v[i], omega[i]) == pytest.approx(expected, rel=1e-12, abs=1e-12), i
+        a_to_b = b[i] - latch[i, 2:4]
+        past += float(np.dot(b[i] - states[i, :2], a_to_b)) <= 0.0
+    assume(past > 0)

@@ -48,3 +48,14 @@ def test_sinc_agrees_to_rounding(x):
 def test_sinc_at_and_near_zero_is_one(x):
     assert SCALAR.sinc(x) == 1.0
     assert float(ARRAY.sinc(np.array(x))) == 1.0
+
+
+@given(x=st.one_of(st.floats(0.0, 0.6), st.floats(0.0, 2 * math.pi), st.just(0.0), st.just(5e-324)))
+def test_cos_sin_sinc_agrees_with_the_three_to_rounding(x):
+    c, s, r = (float(value[0]) for value in ARRAY.cos_sin_sinc(np.array([x])))
+    assert SCALAR.cos_sin_sinc(x) == (math.cos(x), math.sin(x), SCALAR.sinc(x))
+    assert c == pytest.approx(math.cos(x), abs=1e-15)
+    assert s == pytest.approx(math.sin(x), abs=1e-15)
+    assert r == pytest.approx(SCALAR.sinc(x), rel=1e-15)
+    if x < 1e-300:  # the sine of (nearly) no turn: below any length, not 0/0
+        assert (c, r) == (1.0, 1.0) and 0.0 <= s <= 2e-300

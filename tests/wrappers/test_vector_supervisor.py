@@ -319,3 +319,56 @@ def test_a_subclass_with_its_own_step_is_stepped_through_it():
     for _ in range(5):
         env.step(np.zeros((3, 2), dtype=np.float32))
     assert Logged.calls == 5
+
+
+@pytest.mark.parametrize("vector", [True, False])
+def test_the_nominal_step_is_certified_only_where_it_may_act_and_nothing_else_changes(monkeypatch, vector):
+    """The core checks the nominal step only where the mode is 1 after this instant's release and
+    the state is in X2 (elsewhere the nominal action cannot act): the same decisions, step by step,
+    as checking it for every robot, with fewer checks. A mutant that leaves out the robots released
+    at this instant changes them."""
+    import wrappers.shield as shield
+
+    plant = shield.BatchPlant if vector else shield.SinglePlant
+    original = plant.rejects
+    skipped = []
+
+    def everywhere(core):
+        def rejects(self, nominal, clearance, decides=True):
+            skipped.append(np.sum(~np.asarray(decides)))
+            return original(self, nominal, clearance)
+
+        return rejects
+
+    def without_releases(core):
+        def rejects(self, nominal, clearance, decides=True):
+            return original(self, nominal, clearance, np.asarray(decides) & (np.asarray(core.mode) == 1))
+
+        return rejects
+
+    def run(patch=None):
+        if vector:
+            env = VectorSupervisorWrapper(MultigoalUnicycleVectorEnv(num_envs=16, scenario="clutter", dt=0.2))
+        else:
+            env = SupervisorWrapper(gym.make("MultigoalUnicycle-v0", scenario="clutter", dt=0.2))
+        if patch is not None:
+            monkeypatch.setattr(plant, "rejects", patch(env.core))
+        obs, _ = env.reset(seed=5)
+        rng = np.random.default_rng(0)
+        applied, modes = [], []
+        for _ in range(300):  # at the nearest obstacle half the time, at random otherwise
+            action = adversarial(obs) if rng.random() < 0.5 else rng.uniform(-1, 1, (*obs.shape[:-1], 2))
+            obs, _, terminated, truncated, info = env.step(action.astype(np.float32))
+            if not vector and (terminated or truncated):
+                obs, _ = env.reset()
+            applied.append(np.array(info["applied_action"]))
+            modes.append(np.array(info["supervisor_mode"]))
+        monkeypatch.undo()
+        return np.array(applied), np.array(modes)
+
+    shipped = run()
+    for mine, theirs in zip(shipped, run(everywhere)):
+        np.testing.assert_array_equal(mine, theirs)
+    assert sum(skipped) > 0  # robots in mode 2 were left unchecked
+    mutant = run(without_releases)
+    assert not all(np.array_equal(mine, theirs) for mine, theirs in zip(shipped, mutant))
