@@ -49,7 +49,7 @@ def _array_sinc(x: np.ndarray) -> np.ndarray:
     # sin(x)/x = (tan(u)/u) / (1 + tan²u) with u = |x|/2 (the ratio is even): no cancellation.
     # A u below 1e-300 (0 included) is raised to 1e-300, whose tangent is itself: the ratio is 1
     # there with no 0/0, as it is to rounding for every u that small.
-    u = np.maximum(np.abs(x) * 0.5, 1e-300)
+    u = np.maximum(np.abs(np.asarray(x, dtype=np.float64)) * 0.5, 1e-300)  # (1e-300 is 0 in float32)
     t = np.tan(u)
     return (t / u) / (1.0 + t * t)
 
@@ -57,7 +57,7 @@ def _array_sinc(x: np.ndarray) -> np.ndarray:
 def _array_cos_sin_sinc(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     # The three from one tangent t = tan(u), u = x/2 (x >= 0; raised to 2e-300 as in _array_sinc,
     # so that at x = 0 the sine is 2e-300 where it is 0: below any length the laws compare it with).
-    u = np.maximum(x * 0.5, 1e-300)
+    u = np.maximum(np.asarray(x, dtype=np.float64) * 0.5, 1e-300)
     t = np.tan(u)
     t2 = t * t
     inverse = 1.0 / (1.0 + t2)

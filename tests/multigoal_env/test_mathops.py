@@ -59,3 +59,14 @@ def test_cos_sin_sinc_agrees_with_the_three_to_rounding(x):
     assert r == pytest.approx(SCALAR.sinc(x), rel=1e-15)
     if x < 1e-300:  # the sine of (nearly) no turn: below any length, not 0/0
         assert (c, r) == (1.0, 1.0) and 0.0 <= s <= 2e-300
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float16, np.int64])
+def test_sinc_and_cos_sin_sinc_of_other_dtypes_are_taken_in_double_precision(dtype):
+    # 1e-300, the floor that keeps sinc(0) = 1, is 0 in float32: the argument is widened first.
+    x = np.array([0, 1, 2], dtype=dtype)
+    np.testing.assert_allclose(ARRAY.sinc(x), [1.0, math.sin(1.0), math.sin(2.0) / 2.0], rtol=1e-15)
+    c, s, r = ARRAY.cos_sin_sinc(x)
+    np.testing.assert_allclose(r, [1.0, math.sin(1.0), math.sin(2.0) / 2.0], rtol=1e-15)
+    np.testing.assert_allclose(c, np.cos([0.0, 1.0, 2.0]), atol=1e-15)
+    np.testing.assert_allclose(s, np.sin([0.0, 1.0, 2.0]), atol=1e-15)

@@ -539,3 +539,15 @@ def test_the_unchecked_batch_path_gives_the_checked_result():
     checked = path_clearance_batch(x, y, theta, v, omega, 0.05, centers, rho)
     unchecked = path_clearance_batch(x, y, theta, v, omega, 0.05, centers, rho, check=False)
     np.testing.assert_array_equal(checked, unchecked)
+
+
+def test_float32_arrays_are_taken_as_their_values():
+    # A straight step of 0.1 m towards a centre 2 m ahead, in float32 arrays: 1.9 m, not NaN
+    # (the half-angle floor is below float32's range, so the kernels widen first).
+    f32 = np.float32
+    zero, speed = np.zeros(3, dtype=f32), np.full(3, 1.0, dtype=f32)
+    distance = arc_min_distance(zero, zero, zero, speed, zero, 0.1, np.full(3, 2.0, dtype=f32), zero)
+    np.testing.assert_allclose(distance, 1.9, rtol=1e-7)
+    x, y, theta = flow(zero, zero, zero, speed, zero, 0.1)
+    np.testing.assert_allclose(x, 0.1, rtol=1e-7)
+    np.testing.assert_array_equal(y, 0.0)
