@@ -392,9 +392,18 @@ def exit_on_interrupt(main: Callable[[], Any]) -> None:
     try:
         main()
     except KeyboardInterrupt:
+        # An interrupt inside a library's constructor can leave an object half built (pyparsing's
+        # grammar, built lazily by matplotlib's first text): its finaliser then fails at exit, and
+        # Python prints "Exception ignored in ..." after this message. Such exceptions are ignored
+        # whatever is done; after an interrupt they are not printed either.
+        sys.unraisablehook = _drop_unraisable
         print(
             "interrupted: the outputs are the previous complete set "
             "(or the new one, if it was already in place)",
             file=sys.stderr,
         )
         sys.exit(130)
+
+
+def _drop_unraisable(unraisable: Any) -> None:
+    """A ``sys.unraisablehook`` that drops the exception (see :func:`exit_on_interrupt`)."""
