@@ -349,14 +349,12 @@ def _slot_start(slot: int) -> int:
     return HEAD_SIZE + FEATURES_PER_OBSTACLE * slot
 
 
-def _pad(rows: np.ndarray, slot: int, spec: ObservationSpec, robots: Any = None) -> None:
-    """Write the padding into ``slot`` (of every robot, or of ``robots``): scalar fills per row."""
+def _pad(rows: np.ndarray, slot: int, spec: ObservationSpec, robots: np.ndarray) -> None:
+    """Write the padding into ``slot`` of the ``robots`` (every robot's empty slots are written
+    at once, from :attr:`ObservationSpec.padding_rows`)."""
     start = _slot_start(slot)
     for j, value in enumerate(spec.padding):
-        if robots is None:
-            rows[start + j].fill(value)
-        else:
-            rows[start + j, robots] = value
+        rows[start + j, robots] = value
 
 
 def _encode_obstacles(

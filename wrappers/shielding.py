@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from multigoal_env.action import read_action
+from multigoal_env.vector_env import MultigoalUnicycleVectorEnv
 
 __all__ = [
     "IS_SHIELD",
@@ -152,8 +153,6 @@ def step_base(env: Any, base: Any, applied: np.ndarray) -> tuple:
 def _native(base: Any, name: str) -> bool:
     """Whether ``base`` has :class:`~multigoal_env.MultigoalUnicycleVectorEnv`'s own method
     ``name`` (a subclass that overrides it keeps its own rules, and its signature)."""
-    from multigoal_env.vector_env import MultigoalUnicycleVectorEnv
-
     return getattr(type(base), name, None) is getattr(MultigoalUnicycleVectorEnv, name)
 
 
