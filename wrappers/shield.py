@@ -37,7 +37,7 @@ import numpy as np
 
 from agents.obstacle_avoider import ObstacleAvoider
 from multigoal_env.dynamics import flow
-from multigoal_env.mathops import ARRAY, ops_for
+from multigoal_env.mathops import ARRAY, SCALAR, ops_for
 from multigoal_env.scenario import LayoutBatch
 from multigoal_env.validation import non_negative
 from wrappers.certificate import StepCertificate, resolve_bound
@@ -242,25 +242,28 @@ class SinglePlant:
         self.scaling = base.action_scaling
         self.certify = True
         """Whether applied actions are certified (the predictive trigger); set by the core."""
-        self._view: tuple[Any, Any, float] = (None, None, 0.0)
-        # (the scenario in force, the one the safe controller sees, the growth between them)
+        self._view: tuple[Any, Any, float, float] = (None, None, 0.0, math.inf)
+        # (the scenario in force, the one the safe controller sees, the growth between them, and
+        # the scenario's smallest safety distance)
 
     def zeros(self, dtype: type = float) -> Any:
         return dtype(0)
 
-    def _safe_view(self) -> tuple[Any, Any, float]:
-        """The scenario in force, as the safe controller sees it, and the growth [m] (cached)."""
+    def _safe_view(self) -> tuple[Any, Any, float, float]:
+        """The scenario in force, as the safe controller sees it, the growth [m], and the
+        scenario's smallest safety distance [m] (``inf`` without obstacles); cached."""
         scenario = self.base.scenario
         view = self._view
         if view[0] is not scenario:
             if self.certify:
                 self.certificate.check_safety_distances(scenario.safety_distances, where="the scenario")
             layouts, growth = _grown(LayoutBatch.from_scenarios([scenario]), self.certificate, self.certify)
+            smallest = min((row[2] for row in scenario.rows), default=math.inf)
             if growth[0] > 0.0:
                 safe = layouts.scenario(0, start=scenario.start, name=scenario.name)
-                view = (scenario, safe, float(growth[0]))
+                view = (scenario, safe, float(growth[0]), smallest)
             else:
-                view = (scenario, scenario, 0.0)
+                view = (scenario, scenario, 0.0, smallest)
             self._view = view
         return view
 
@@ -315,8 +318,8 @@ class SinglePlant:
 
     @property
     def smallest_rho(self) -> float:
-        rows = self.base.scenario.rows
-        return min((row[2] for row in rows), default=math.inf)
+        """The smallest safety distance of the scenario in force [m] (``inf`` without obstacles)."""
+        return self._safe_view()[3]
 
     def dwell_time(self, starting: bool, current: float) -> float:
         """:math:`\tau_D` for the episode starting now (``current`` if it is not starting)."""
@@ -632,6 +635,8 @@ class ShieldCore:
     def __init__(self, plant: SinglePlant | BatchPlant, settings: ShieldSettings) -> None:
         self.plant = plant
         self.settings = settings
+        self._predictive = settings.predictive
+        self._ops = ARRAY if plant.batched else SCALAR
         plant.certify = settings.predictive
         if settings.predictive:
             plant.check()
@@ -681,18 +686,26 @@ class ShieldCore:
         leaves = in_x2 ^ True  # not in X2 (for a bool or a bool array)
         releasable = plant.releasable(outputs)
         release = releases(self.mode, self.switch_time, time, releasable, self.dwell_time)
-        if self.settings.predictive:
+        predictive = self._predictive
+        if predictive:
             # The nominal step's certificate decides only where the nominal action may act (mode 1
             # after this instant's release) and the state itself is in X2: only there is it checked.
             decides = in_x2 & ((self.mode == NOMINAL) | release)
             leaves = leaves | plant.rejects(nominal, outputs.clearance, decides)
         step = transition(
-            self.mode, self.switch_time, time, releasable, leaves, self.dwell_time, release=release
+            self.mode,
+            self.switch_time,
+            time,
+            releasable,
+            leaves,
+            self.dwell_time,
+            release=release,
+            ops=self._ops,
         )
         self.mode, self.switch_time = step.mode, step.switch_time
         self.switch_count = self.switch_count + step.switches
         # The state that left X2: the predicted one while the current one is inside (predictive).
-        plant.latch(step.engaged, states, nominal if self.settings.predictive else None, in_x2)
+        plant.latch(step.engaged, states, nominal if predictive else None, in_x2)
         overridden = step.mode == SAFE
         self.overridden_steps = self.overridden_steps + overridden
         applied, certified, fallback = plant.act(overridden, nominal, outputs.clearance)
@@ -710,16 +723,17 @@ class ShieldCore:
 
     def step_info(self, decision: Decision, into: dict[str, Any] | None = None) -> dict[str, Any]:
         """The :data:`STEP_INFO_KEYS` entries for ``decision`` (written into ``into`` if given:
-        the single wrapper's hot path, one dict fewer per step)."""
+        the single wrapper's hot path, one dict fewer per step, whose values are plain floats
+        and ints, handed out as they are)."""
         if into is None:
             info = self.info(switches=decision.switches, overridden=decision.overridden)
         else:
-            info = into
-            info["supervisor_mode"] = _copy(self.mode)
+            info = into  # the single wrapper: floats, nothing to copy
+            info["supervisor_mode"] = self.mode
             info["overridden"] = decision.overridden
             info["switches"] = decision.switches
-            info["switch_count"] = _copy(self.switch_count)
-            info["dwell_time"] = _copy(self.dwell_time)
+            info["switch_count"] = self.switch_count
+            info["dwell_time"] = self.dwell_time
         info["nominal_action"] = decision.nominal
         applied = decision.applied
         info["applied_action"] = applied.copy() if applied is decision.nominal else applied

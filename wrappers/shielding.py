@@ -116,7 +116,16 @@ def add_episode_counts(info: dict[str, Any], counts: dict[str, Any], mask: np.nd
 
 
 def read_nominal(action: Any, dtype: Any) -> np.ndarray:
-    """One robot's nominal action as its environment applies it: ``(2,)`` of the action dtype."""
+    """One robot's nominal action as its environment applies it: ``(2,)`` of the action dtype.
+
+    A plain array of that dtype and shape inside the box is that reading already and is copied
+    (the comparisons are False for NaN); anything else goes through
+    :func:`~multigoal_env.action.read_action` and its errors.
+    """
+    if type(action) is np.ndarray and action.dtype == dtype and action.shape == (2,):
+        a0, a1 = action.tolist()
+        if -1.0 <= a0 <= 1.0 and -1.0 <= a1 <= 1.0:
+            return action.copy()
     return np.array(read_action(action), dtype=dtype)
 
 

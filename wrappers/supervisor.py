@@ -35,7 +35,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, Generic, NamedTuple, TypeVar
 
-from multigoal_env.mathops import ops_for
+import numpy as np
+
+from multigoal_env.mathops import Ops, ops_for
 from multigoal_env.validation import non_negative
 
 __all__ = ["NOMINAL", "SAFE", "Supervisor", "Transition", "releases", "transition"]
@@ -80,6 +82,7 @@ def transition(
     dwell_time: Any,
     *,
     release: Any = None,
+    ops: Ops | None = None,
 ) -> Transition:
     """One decision of eq. (9) at ``time``, elementwise.
 
@@ -92,10 +95,16 @@ def transition(
             only where the mode is :data:`NOMINAL` after the release: elsewhere any value will do.
         dwell_time: :math:`\\tau_D`.
         release: :func:`releases` of the same arguments, if the caller has it already.
+        ops: :data:`~multigoal_env.mathops.SCALAR` or :data:`~multigoal_env.mathops.ARRAY`, if
+            the caller knows which its values need (:func:`~multigoal_env.mathops.ops_for` of
+            them otherwise).
     """
-    ops = ops_for(mode, switch_time, time, in_inner, leaves_outer, dwell_time)
+    if ops is None:
+        ops = ops_for(mode, switch_time, time, in_inner, leaves_outer, dwell_time)
     if release is None:
         release = releases(mode, switch_time, time, in_inner, dwell_time)
+    if _by_index(mode, switch_time, time, release, leaves_outer):
+        return _transition_by_index(mode, switch_time, time, leaves_outer, release)
     mode = ops.where(release, NOMINAL, mode)
     engage = (mode == NOMINAL) & leaves_outer
     return Transition(
@@ -104,6 +113,47 @@ def transition(
         release * 1 + engage,
         engage,
     )
+
+
+def _by_index(mode: Any, switch_time: Any, time: Any, release: Any, leaves_outer: Any) -> bool:
+    """Whether :func:`transition`'s batch may be decided by index: one shape of arrays, the
+    clock in float64 (so that writing ``time`` into a copy of ``switch_time`` is ``np.where``'s
+    value and dtype), the masks boolean."""
+    if not (type(mode) is np.ndarray and type(switch_time) is np.ndarray and type(release) is np.ndarray):
+        return False
+    shape = mode.shape
+    return (
+        mode.ndim == 1
+        and switch_time.shape == shape
+        and switch_time.dtype == np.float64
+        and release.shape == shape
+        and release.dtype == np.bool_
+        and type(leaves_outer) is np.ndarray
+        and leaves_outer.shape == shape
+        and leaves_outer.dtype == np.bool_
+        and (
+            type(time) is float
+            or (type(time) is np.ndarray and time.shape == shape and time.dtype == np.float64)
+        )
+    )
+
+
+def _transition_by_index(
+    mode: np.ndarray, switch_time: np.ndarray, time: Any, leaves_outer: np.ndarray, release: np.ndarray
+) -> Transition:
+    """:func:`transition`'s elementwise rule for a batch, written at the few robots that switch:
+    the same values and dtypes as its ``np.where`` form (a batch's switches are sparse, and
+    ``np.where`` over every robot costs several times the indexing)."""
+    mode = mode.copy()
+    mode[release] = NOMINAL
+    engage = (mode == NOMINAL) & leaves_outer
+    mode[engage] = SAFE
+    switched = np.flatnonzero(release | engage)
+    switch_time = switch_time.copy()
+    switch_time[switched] = time if type(time) is float else time[switched]
+    switches = release.astype(np.int64)
+    switches += engage
+    return Transition(mode, switch_time, switches, engage)
 
 
 class Supervisor(Generic[State]):

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from multigoal_env.mathops import ARRAY, SCALAR
 from wrappers.supervisor import NOMINAL, SAFE, Supervisor, transition
 
 
@@ -113,10 +114,54 @@ def test_transition_is_the_same_for_scalars_and_arrays(mode, since, now, inner, 
     )
     for a, b in zip(scalar, array):
         assert a == b[0]
+    # A caller that names its kind of value (the shield core) gets the same decision.
+    assert transition(mode, since, now, inner, leaves, dwell, ops=SCALAR) == scalar
+    named = transition(
+        np.array([mode]), np.array([since]), np.array([now]), np.array([inner]), np.array([leaves]),
+        dwell, ops=ARRAY,
+    )  # fmt: skip
+    for a, b in zip(named, array):
+        np.testing.assert_array_equal(a, b)
     if scalar.engaged:
         assert scalar.mode == SAFE
     if not inner:
         assert scalar.mode == SAFE or (mode == NOMINAL and not leaves)
+
+
+@given(
+    rows=st.lists(
+        st.tuples(
+            st.sampled_from([NOMINAL, SAFE]),
+            st.floats(0, 10),
+            st.floats(0, 20),
+            st.booleans(),
+            st.booleans(),
+            st.floats(0, 5),
+        ),
+        min_size=1,
+        max_size=40,
+    ),
+    clock=st.sampled_from(["array", "float"]),
+)
+def test_a_batch_decided_by_index_is_the_rule_robot_by_robot(rows, clock):
+    # The batch form writes only the robots that switch (np.where over a batch costs several
+    # times more); each robot's decision is the scalar rule's, with np.where's dtypes.
+    from wrappers.supervisor import _by_index
+
+    mode, since, now, inner, leaves, dwell = (np.array(column) for column in zip(*rows))
+    if clock == "float":
+        now = float(now[0])
+    per_robot_now = np.broadcast_to(now, mode.shape)
+    assert _by_index(mode, since, now, inner, leaves)  # the batch path is the one under test
+    batch = transition(mode, since, now, inner, leaves, dwell)
+    for i in range(len(mode)):
+        robot = transition(
+            int(mode[i]), float(since[i]), float(per_robot_now[i]), bool(inner[i]), bool(leaves[i]),
+            float(dwell[i]),
+        )  # fmt: skip
+        assert tuple(value[i] for value in batch) == robot
+    assert [value.dtype for value in batch] == [np.int64, np.float64, np.int64, np.bool_]
+    assert batch.mode is not mode and batch.switch_time is not since  # new arrays, as np.where's
 
 
 @pytest.mark.parametrize("value", [-0.1, math.nan, math.inf, "1"])

@@ -164,6 +164,60 @@ def test_bad_nominal_action_raises_before_anything_moves():
     np.testing.assert_array_equal(env.unwrapped.state, state)
 
 
+@pytest.mark.parametrize(
+    "action",
+    [
+        np.array([0.5, -0.25], dtype=np.float32),  # in the box: the fast reading
+        np.array([-1.0, 1.0], dtype=np.float32),  # on the bounds
+        np.array([-0.0, 0.0], dtype=np.float32),  # -0 kept
+        np.array([3.0, -7.0], dtype=np.float32),  # clipped
+        np.array([0.5, 3e38], dtype=np.float32),
+        np.array([0.5, -0.25]),  # float64: cast
+        np.array([1, 0]),  # integers
+        [0.5, 2.0],
+        np.array([[0.5, 9.0, -0.25, 9.0]], dtype=np.float32)[0, ::2],  # a strided view
+    ],
+)
+def test_the_single_shields_reading_is_the_envs_reading_cast(action):
+    from multigoal_env.action import read_action
+    from wrappers.shielding import read_nominal
+
+    before = np.array(action, copy=True)
+    read = read_nominal(action, np.dtype(np.float32))
+    expected = np.array(read_action(action), dtype=np.float32)
+    assert type(read) is np.ndarray and read.dtype == np.float32 and read.shape == (2,)
+    np.testing.assert_array_equal(read, expected)
+    np.testing.assert_array_equal(np.signbit(read), np.signbit(expected))
+    # The reading is the shield's own: changing it changes nothing the policy holds, and back.
+    assert not (isinstance(action, np.ndarray) and np.shares_memory(read, action))
+    read[:] = 0.25
+    np.testing.assert_array_equal(np.array(action), before)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_the_single_shields_reading_refuses_what_the_env_refuses(bad):
+    from wrappers.shielding import read_nominal
+
+    for action in (np.array([bad, 0.0], dtype=np.float32), np.array([0.0, bad], dtype=np.float32)):
+        with pytest.raises(ValueError, match=re.escape("Expected `action` to be finite")):
+            read_nominal(action, np.dtype(np.float32))
+
+
+def test_the_certificates_smallest_rho_follows_the_scenario_in_force():
+    # The single shield caches the scenario's least ρ with its grown view; the clutter scenario
+    # draws a new layout at every reset, and the cache must follow it.
+    env = SupervisorWrapper(gym.make("MultigoalUnicycle-v0", scenario="clutter"))
+    plant = env.core.plant
+    seen = set()
+    for seed in range(8):
+        env.reset(seed=seed)
+        env.step(np.array([0.5, 0.5], dtype=np.float32))
+        scenario = env.unwrapped.scenario
+        assert plant.smallest_rho == min(float(rho) for rho in scenario.safety_distances)
+        seen.add(plant.smallest_rho)
+    assert len(seen) >= 4
+
+
 def test_ppo_trains_on_the_wrapped_env():
     env = make(override_penalty=0.1)
     model = PPO("MlpPolicy", env, n_steps=512, batch_size=128, n_epochs=2, seed=0, device="cpu")
