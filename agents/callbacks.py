@@ -1,9 +1,13 @@
 """Training you can follow: the safety metrics in SB3's logger, and an evaluation that says what
 it found and keeps the best model.
 
-* :class:`SafetyLogCallback` reads the training environments' infos at every step and, at the
-  end of every rollout, records over the last ``window`` episodes (SB3's own window for
-  ``rollout/ep_rew_mean`` is 100):
+* :class:`SafetyLogCallback` reads the training environments' infos and, at the end of every
+  rollout, records over the last ``window`` episodes (SB3's own window for
+  ``rollout/ep_rew_mean`` is 100). An episode's figures are the environment's own totals, from
+  the last ``info["episode_safety"]`` of the episode (this project's environments and shields
+  carry it on every step: :data:`multigoal_env.episode.EPISODE_SAFETY_KEYS`), so that an
+  episode the callback joined midway (a second ``learn`` call continues the episodes in
+  progress) counts whole; an environment without it has its per-step values summed instead.
 
   ========================  ===================================================================
   ``rollout/ep_cost_mean``  mean episode cost (violating steps per episode, ``info["cost"]``)
@@ -75,9 +79,17 @@ class SafetyLogCallback(BaseCallback):
                 running[i, 2] += bool(info["overridden"])
             running[i, 3] += 1
             if dones[i]:
-                self.costs.append(running[i, 0])
-                self.violated.append(running[i, 1] > 0)
-                self.overridden.append((running[i, 2], running[i, 3]))  # overridden, steps
+                totals = info.get("episode_safety")
+                if isinstance(totals, dict) and "cost" in totals:  # the environment's own totals
+                    self.costs.append(float(totals["cost"]))
+                    self.violated.append(bool(totals["violated"]))
+                    if "overridden_steps" in totals:
+                        self._supervised = True
+                        self.overridden.append((float(totals["overridden_steps"]), float(totals["length"])))
+                else:
+                    self.costs.append(running[i, 0])
+                    self.violated.append(running[i, 1] > 0)
+                    self.overridden.append((running[i, 2], running[i, 3]))  # overridden, steps
                 running[i] = 0.0
         return True
 

@@ -10,6 +10,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 import multigoal_env  # noqa: F401  (registers the environments)
 from agents.callbacks import SafetyEvalCallback, SafetyLogCallback
+from wrappers import SupervisorWrapper
 
 
 def logged_rows(folder):
@@ -35,6 +36,46 @@ def test_rollout_metrics_are_the_episode_sums_of_the_infos(scripted, tmp_path, o
             assert float(row["rollout/override_rate"]) == 0.25
         else:
             assert "rollout/override_rate" not in row
+
+
+def test_an_episode_joined_midway_counts_whole_from_the_envs_totals(tmp_path):
+    # A second learn() continues the episodes in progress: the callback sees only their tails,
+    # but the last info's episode_safety holds the whole episode's totals, and those are logged.
+    env = DummyVecEnv([lambda: SupervisorWrapper(gym.make("MultigoalUnicycle-v0", max_episode_steps=40))])
+    model = PPO("MlpPolicy", env, n_steps=16, batch_size=16, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=16)  # 16 steps into the first episode
+    callback = SafetyLogCallback()
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    ended = []
+
+    class Record(SafetyLogCallback):
+        def _on_step(self):
+            for info, done in zip(self.locals["infos"], self.locals["dones"]):
+                if done:
+                    ended.append(dict(info["episode_safety"]))
+            return True
+
+    model.learn(total_timesteps=96, reset_num_timesteps=False, callback=[callback, Record()])
+    assert len(ended) >= 2 and ended[0]["length"] == 40  # the first one was joined at step 16
+    assert list(callback.costs) == [float(e["cost"]) for e in ended]
+    assert list(callback.violated) == [bool(e["violated"]) for e in ended]
+    assert list(callback.overridden) == [(float(e["overridden_steps"]), 40.0) for e in ended]
+
+
+def test_the_envs_totals_win_over_the_steps_the_callback_saw():
+    callback = SafetyLogCallback()
+    callback.init_callback(
+        PPO("MlpPolicy", DummyVecEnv([lambda: gym.make("MultigoalUnicycle-v0")]), device="cpu")
+    )
+    callback._on_training_start()
+    totals = {"length": 30, "cost": 3.0, "violating_steps": 3, "violated": True, "success": False}
+    callback.locals = {
+        "infos": [{"cost": 0.0, "overridden": True, "episode_safety": {**totals, "overridden_steps": 12}}],
+        "dones": [True],
+    }
+    callback._on_step()
+    assert list(callback.costs) == [3.0] and list(callback.violated) == [True]
+    assert list(callback.overridden) == [(12.0, 30.0)]
 
 
 def test_window_is_validated():
