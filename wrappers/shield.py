@@ -322,8 +322,14 @@ class SinglePlant:
         return self._safe_view()[3]
 
     def dwell_time(self, starting: bool, current: float) -> float:
-        """:math:`\tau_D` for the episode starting now (``current`` if it is not starting)."""
-        return self.controller.dwell_time(self.safe_scenario) if starting else current
+        """:math:`\tau_D` for the episode starting now (``current`` if it is not starting): the
+        controller's, a non-negative finite float (``ValueError`` otherwise: a NaN would never
+        hand control back, and an array would be shared with ``info``)."""
+        if not starting:
+            return current
+        return non_negative(
+            "safe_controller.dwell_time(scenario)", self.controller.dwell_time(self.safe_scenario)
+        )
 
     def latch(
         self, engaged: bool, states: Any, nominal: np.ndarray | None = None, in_x2: bool = False

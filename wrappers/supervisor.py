@@ -118,12 +118,13 @@ def transition(
 def _by_index(mode: Any, switch_time: Any, time: Any, release: Any, leaves_outer: Any) -> bool:
     """Whether :func:`transition`'s batch may be decided by index: one shape of arrays, the
     clock in float64 (so that writing ``time`` into a copy of ``switch_time`` is ``np.where``'s
-    value and dtype), the masks boolean."""
+    value and dtype), the modes integers, the masks boolean."""
     if not (type(mode) is np.ndarray and type(switch_time) is np.ndarray and type(release) is np.ndarray):
         return False
     shape = mode.shape
     return (
         mode.ndim == 1
+        and mode.dtype.kind in "iu"
         and switch_time.shape == shape
         and switch_time.dtype == np.float64
         and release.shape == shape
@@ -151,7 +152,7 @@ def _transition_by_index(
     switched = np.flatnonzero(release | engage)
     switch_time = switch_time.copy()
     switch_time[switched] = time if type(time) is float else time[switched]
-    switches = release.astype(np.int64)
+    switches = release.astype(np.int_)  # the dtype of ``release * 1``
     switches += engage
     return Transition(mode, switch_time, switches, engage)
 

@@ -160,8 +160,10 @@ def test_a_batch_decided_by_index_is_the_rule_robot_by_robot(rows, clock):
             float(dwell[i]),
         )  # fmt: skip
         assert tuple(value[i] for value in batch) == robot
-    assert [value.dtype for value in batch] == [np.int64, np.float64, np.int64, np.bool_]
+    expected = [mode.dtype, np.float64, (np.array([True]) * 1 + np.array([False])).dtype, np.bool_]
+    assert [value.dtype for value in batch] == expected
     assert batch.mode is not mode and batch.switch_time is not since  # new arrays, as np.where's
+    assert not _by_index(mode.astype(bool), since, now, inner, leaves)  # modes are integers
 
 
 @pytest.mark.parametrize("value", [-0.1, math.nan, math.inf, "1"])

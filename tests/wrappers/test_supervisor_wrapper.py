@@ -218,6 +218,27 @@ def test_the_certificates_smallest_rho_follows_the_scenario_in_force():
     assert len(seen) >= 4
 
 
+@pytest.mark.parametrize("bad", [math.nan, -0.5, np.array([0.7]), "0.7"])
+def test_a_safe_controllers_dwell_time_is_validated_when_an_episode_starts(bad):
+    # A NaN dwell time would never hand control back; an array would be shared with info.
+    class Odd(ObstacleAvoider):
+        def dwell_time(self, scenario):
+            return bad
+
+    with pytest.raises(ValueError, match=re.escape("Expected `safe_controller.dwell_time(scenario)` to be")):
+        SupervisorWrapper(gym.make("MultigoalUnicycle-v0"), safe_controller=Odd()).reset(seed=0)
+
+
+def test_a_safe_controllers_numpy_dwell_time_is_taken_as_a_float():
+    class NumPyFloat(ObstacleAvoider):
+        def dwell_time(self, scenario):
+            return np.float32(0.75)
+
+    env = SupervisorWrapper(gym.make("MultigoalUnicycle-v0"), safe_controller=NumPyFloat())
+    _, info = env.reset(seed=0)
+    assert type(info["dwell_time"]) is float and info["dwell_time"] == 0.75
+
+
 def test_ppo_trains_on_the_wrapped_env():
     env = make(override_penalty=0.1)
     model = PPO("MlpPolicy", env, n_steps=512, batch_size=128, n_epochs=2, seed=0, device="cpu")
