@@ -65,6 +65,11 @@ DOCS: tuple[DocsCommand, ...] = (
     DocsCommand("robustness", "benchmarks.robustness", ("--out", "docs/robustness")),
     DocsCommand("attack", "benchmarks.attack", ("--out", "docs/attack")),
     DocsCommand("liveness", "benchmarks.liveness", ("--out", "docs/liveness/liveness.json")),
+    DocsCommand(
+        "liveness_clutter",
+        "benchmarks.liveness",
+        ("--scenario", "clutter", "--seconds", "120", "--out", "docs/liveness_clutter/liveness.json"),
+    ),
     DocsCommand("paper_figure", "benchmarks.paper_figure", ("--out", "docs/img"), stdout=False),
     DocsCommand(
         "episode_gif", "benchmarks.episode_gif", ("--out", "docs/animation/supervised.gif"), stdout=False

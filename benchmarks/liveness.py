@@ -1,7 +1,7 @@
 """Liveness from the hysteresis band: does every supervised run reach the goal, and how late?
 
-``python -m benchmarks.liveness [--dt DT ...] [--bound D ...] [--models MODEL ...] [--seconds T]
-[--out FILE] [--no-progress]``
+``python -m benchmarks.liveness [--scenario {paper,clutter}] [--layouts K] [--dt DT ...]
+[--bound D ...] [--models MODEL ...] [--seconds T] [--out FILE] [--no-progress]``
 
 runs the paper's go-to-goal controller from 576 starts in the hysteresis band of the paper
 scenario (on ρ + 1 nm, inside the band, on R and on R + 1 nm; 24 bearings, 6 headings), under the
@@ -9,8 +9,11 @@ default :class:`wrappers.SupervisorWrapper` and alone, with a uniform disturbanc
 constant bias of each bound ``D``, and prints, per row, how many runs reached the goal, the
 latest time one did, and the final distances to the goal. The controller alone crosses the
 obstacle (it violates), but its final distances are Theorem 1's neighbourhood that the supervised
-runs are held to. :func:`band_starts` and :func:`measure` are what ``tests/wrappers/test_liveness.py``
-runs too; :func:`measure_rows` runs the table's rows.
+runs are held to. ``--scenario clutter`` runs the band of every obstacle of ``K`` clutter layouts
+instead (:func:`clutter_band`: 3 to 6 obstacles each, where one obstacle's avoidance can lead
+into another's band; 6 bearings, 2 headings, the starts inside another safety disk left out).
+:func:`band_starts`, :func:`clutter_band` and :func:`measure` are what
+``tests/wrappers/test_liveness.py`` runs too; :func:`measure_rows` runs the table's rows.
 """
 
 from __future__ import annotations
@@ -25,23 +28,71 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["BAND", "LivenessRow", "band_starts", "build_parser", "main", "measure", "measure_rows", "run"]
+__all__ = [
+    "BAND",
+    "CLUTTER_OBSTACLES",
+    "SCENARIOS",
+    "LivenessRow",
+    "band_starts",
+    "build_parser",
+    "clutter_band",
+    "main",
+    "measure",
+    "measure_rows",
+    "run",
+]
 
 BAND = (0.5, 0.55, (0.5, 0.5))
 """ρ, R and the centre of the paper scenario's obstacle."""
 
 
-def band_starts(bearings: int = 24, headings: int = 6) -> list[tuple[float, float, float]]:
-    """Starts on ρ + 1 nm, in the middle of the band, on R and on R + 1 nm, every heading."""
-    rho, big_r, (c_x, c_y) = BAND
+CLUTTER_OBSTACLES = (3, 6)
+"""The obstacles per layout of :func:`clutter_band` (the clutter scenario's own draw otherwise)."""
+
+
+def band_starts(
+    bearings: int = 24, headings: int = 6, scenario: Any = None
+) -> list[tuple[float, float, float]]:
+    """Starts on ρ + 1 nm, in the middle of the band, on R and on R + 1 nm, every heading.
+
+    :param bearings: the bearings about each obstacle.
+    :param headings: the headings at each point.
+    :param scenario: whose obstacles' bands [a :class:`~multigoal_env.scenario.Scenario`]; the
+        paper scenario's (:data:`BAND`) by default. A start inside another obstacle's safety disk
+        is left out (it is not a state the env takes).
+    """
+    rows = [(BAND[2][0], BAND[2][1], BAND[0], BAND[1])] if scenario is None else scenario.rows
     starts = []
-    for radius in (rho + 1e-9, 0.5 * (rho + big_r), big_r, big_r + 1e-9):
-        for k in range(bearings):
-            b = 2 * math.pi * k / bearings
-            for h in range(headings):
-                theta = -math.pi + 2 * math.pi * h / headings
-                starts.append((c_x + radius * math.cos(b), c_y + radius * math.sin(b), theta))
+    for c_x, c_y, rho, big_r in rows:
+        for radius in (rho + 1e-9, 0.5 * (rho + big_r), big_r, big_r + 1e-9):
+            for k in range(bearings):
+                b = 2 * math.pi * k / bearings
+                x, y = c_x + radius * math.cos(b), c_y + radius * math.sin(b)
+                if any(math.hypot(x - o_x, y - o_y) <= o_rho for o_x, o_y, o_rho, _ in rows):
+                    continue
+                for h in range(headings):
+                    starts.append((x, y, -math.pi + 2 * math.pi * h / headings))
     return starts
+
+
+def clutter_band(
+    layouts: int = 3, bearings: int = 6, headings: int = 2, seed: int = 0
+) -> list[tuple[Any, list[tuple[float, float, float]]]]:
+    """``layouts`` clutter layouts and the :func:`band_starts` about every obstacle of each.
+
+    The layouts are :class:`~multigoal_env.scenario.ClutterGenerator`'s, with
+    :data:`CLUTTER_OBSTACLES` obstacles, drawn with the seeds ``seed``, ``seed + 1``, ...
+
+    :returns: ``(scenario, starts)`` per layout.
+    """
+    from multigoal_env.scenario import ClutterGenerator
+
+    generator = ClutterGenerator(n_obstacles=CLUTTER_OBSTACLES)
+    groups = []
+    for k in range(layouts):
+        scenario = generator.sample(np.random.default_rng(seed + k))
+        groups.append((scenario, band_starts(bearings, headings, scenario)))
+    return groups
 
 
 def run(
@@ -51,6 +102,7 @@ def run(
     *,
     supervised: bool = True,
     seconds: float = 30.0,
+    scenario: Any = "paper",
 ) -> list[Any]:
     """The go-to-goal controller's :class:`~agents.recording.Trajectory` from each start.
 
@@ -59,6 +111,8 @@ def run(
     :param disturbance: the env's disturbance model, or None.
     :param supervised: under the default :class:`wrappers.SupervisorWrapper`.
     :param seconds: the time limit [s].
+    :param scenario: the env's scenario (``"paper"``, or a
+        :class:`~multigoal_env.scenario.Scenario`).
     """
     from agents import GoalStabilizer
     from agents.recording import record_episode
@@ -66,7 +120,7 @@ def run(
     from wrappers import SupervisorWrapper
 
     env: Any = MultigoalUnicycleEnv(
-        scenario="paper", dt=dt, disturbance=disturbance, terminate_on_violation=False
+        scenario=scenario, dt=dt, disturbance=disturbance, terminate_on_violation=False
     )
     if supervised:
         env = SupervisorWrapper(env)
@@ -92,6 +146,7 @@ class LivenessRow:
     :param final_max: the largest final distance to the goal [m].
     :param final_mean: the mean final distance [m].
     :param violating: runs with a violating step.
+    :param scenario: ``"paper"`` or ``"clutter"`` (:func:`clutter_band`).
     """
 
     dt: float
@@ -104,10 +159,22 @@ class LivenessRow:
     final_max: float
     final_mean: float
     violating: int
+    scenario: str = "paper"
+
+
+SCENARIOS = ("paper", "clutter")
+"""The scenarios of :func:`measure`."""
 
 
 def measure(
-    dt: float, model: str, bound: float, *, supervised: bool, seconds: float = 60.0, starts: Any = None
+    dt: float,
+    model: str,
+    bound: float,
+    *,
+    supervised: bool,
+    seconds: float = 60.0,
+    starts: Any = None,
+    scenario: str = "paper",
 ) -> LivenessRow:
     """Run the band's starts and tally them.
 
@@ -116,16 +183,29 @@ def measure(
     :param bound: ``D``.
     :param supervised: under the supervisor.
     :param seconds: the time limit [s].
-    :param starts: the starts (default :func:`band_starts`).
+    :param starts: the starts: states for the paper scenario (default :func:`band_starts`);
+        ``(scenario, states)`` groups for ``"clutter"`` (default :func:`clutter_band`).
+    :param scenario: ``"paper"`` or ``"clutter"``.
     """
     from multigoal_env import ConstantBiasDisturbance, UniformDisturbance
 
     models = {"none": None, "uniform": UniformDisturbance, "bias": ConstantBiasDisturbance}
     if model not in models:
         raise ValueError(f"Expected `model` in {tuple(models)}, actually: {model!r}")
+    if scenario not in SCENARIOS:
+        raise ValueError(f"Expected `scenario` in {SCENARIOS}, actually: {scenario!r}")
     disturbance = None if model == "none" else models[model](speed=bound, turn_rate=bound)
-    starts = band_starts() if starts is None else starts
-    trajectories = run(starts, dt, disturbance, supervised=supervised, seconds=seconds)
+    if scenario == "paper":
+        groups = [("paper", band_starts() if starts is None else starts)]
+    else:
+        groups = clutter_band() if starts is None else starts
+    trajectories = [
+        trajectory
+        for layout, states in groups
+        for trajectory in run(
+            states, dt, disturbance, supervised=supervised, seconds=seconds, scenario=layout
+        )
+    ]
     finals = np.array([t.y1[-1] for t in trajectories])
     times = [t.times[-1] for t in trajectories if t.success]
     return LivenessRow(
@@ -139,6 +219,7 @@ def measure(
         final_max=float(finals.max()),
         final_mean=float(finals.mean()),
         violating=sum(bool(t.costs.any()) for t in trajectories),
+        scenario=scenario,
     )
 
 
@@ -150,6 +231,7 @@ def measure_rows(
     seconds: float = 60.0,
     starts: Any = None,
     progress: bool = False,
+    scenario: str = "paper",
 ) -> list[LivenessRow]:
     """:func:`measure` for every control period, model and bound, supervised then alone.
 
@@ -157,8 +239,9 @@ def measure_rows(
     :param models: the disturbance models (``"none"``, ``"uniform"``, ``"bias"``).
     :param bounds: the bounds ``D``.
     :param seconds: the time limit [s].
-    :param starts: the starts (default :func:`band_starts`).
+    :param starts: the starts (:func:`measure`'s).
     :param progress: show a progress bar over the rows (tqdm, as SB3's), on stderr.
+    :param scenario: ``"paper"`` or ``"clutter"``.
     """
     from tqdm.auto import tqdm
 
@@ -171,7 +254,9 @@ def measure_rows(
     ]
     with tqdm(grid, unit="row", disable=not progress, desc="liveness") as bar:
         return [
-            measure(dt, model, bound, supervised=supervised, seconds=seconds, starts=starts)
+            measure(
+                dt, model, bound, supervised=supervised, seconds=seconds, starts=starts, scenario=scenario
+            )
             for dt, model, bound, supervised in bar
         ]
 
@@ -179,13 +264,14 @@ def measure_rows(
 def markdown(rows: Sequence[LivenessRow]) -> str:
     """The rows as a markdown table."""
     lines = [
-        "| dt [s] | disturbance | D | shield | reached | latest [s] | final y1 max [m] "
+        "| scenario | dt [s] | disturbance | D | shield | reached | latest [s] | final y1 max [m] "
         "| final y1 mean [m] | violating |",
-        "|---:|---|---:|---|---:|---:|---:|---:|---:|",
+        "|---|---:|---|---:|---|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         lines.append(
-            f"| {r.dt:g} | {r.model} | {r.bound:g} | {'supervised' if r.supervised else 'alone'} | "
+            f"| {r.scenario} | {r.dt:g} | {r.model} | {r.bound:g} | "
+            f"{'supervised' if r.supervised else 'alone'} | "
             f"{r.reached}/{r.runs} | {r.latest:.1f} | {r.final_max:.3f} | {r.final_mean:.3f} "
             f"| {r.violating} |"
         )
@@ -194,9 +280,22 @@ def markdown(rows: Sequence[LivenessRow]) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``python -m benchmarks.liveness``."""
-    from agents.cli import command_parser, finite_float, positive_float
+    from agents.cli import command_parser, finite_float, positive_float, positive_int
 
     parser = command_parser("benchmarks.liveness", __doc__)
+    parser.add_argument(
+        "--scenario",
+        choices=SCENARIOS,
+        default="paper",
+        help="the paper scenario's band, or the bands of every obstacle of --layouts clutter layouts",
+    )
+    parser.add_argument(
+        "--layouts",
+        type=positive_int,
+        default=3,
+        metavar="K",
+        help="clutter layouts (with --scenario clutter), seeded 0 to K-1",
+    )
     # Positivity of --dt and --bound is checked in main (finite_float rejects nan and inf).
     parser.add_argument(
         "--dt",
@@ -243,8 +342,15 @@ def main(argv: Sequence[str] | None = None) -> list[LivenessRow]:
 
     # --out checked and locked first: a bad or busy one fails now, before the runs.
     with output_file(parser, args.out):
+        starts = clutter_band(layouts=args.layouts) if args.scenario == "clutter" else None
         rows = measure_rows(
-            args.dt, args.models, args.bound, seconds=args.seconds, progress=not args.no_progress
+            args.dt,
+            args.models,
+            args.bound,
+            seconds=args.seconds,
+            starts=starts,
+            progress=not args.no_progress,
+            scenario=args.scenario,
         )
         print(markdown(rows))
         if args.out is not None:

@@ -105,6 +105,8 @@ BAD_VALUES = [
     ("liveness", ["--dt", "-0.05"], "--dt", "positive"),
     ("liveness", ["--bound", "0"], "--bound", "positive"),
     ("liveness", ["--bound", "nan"], "--bound", "finite number"),
+    ("liveness", ["--layouts", "0"], "--layouts", "positive integer"),
+    ("liveness", ["--scenario", "maze"], "--scenario", "invalid choice"),
     ("paper_figure", ["--dt", "0"], "--dt", "positive number"),
     ("paper_figure", ["--dt", "nan"], "--dt", "finite number"),
     ("paper_figure", ["--starts", "5"], "--starts", "integer >= 12"),

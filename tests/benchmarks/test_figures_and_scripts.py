@@ -2,6 +2,7 @@
 liveness."""
 
 import json
+import re
 
 import pytest
 
@@ -63,3 +64,24 @@ def test_liveness_command_tables_supervised_and_alone(tmp_path, capsys):
     with pytest.raises(SystemExit):
         liveness.main(["--dt", "0"])
     assert "--dt must be positive and finite, got 0.0" in capsys.readouterr().err
+    with pytest.raises(
+        ValueError, match=re.escape("Expected `scenario` in ('paper', 'clutter'), actually: 'maze'")
+    ):
+        liveness.measure(0.2, "uniform", 0.25, supervised=True, starts=starts, scenario="maze")
+
+
+def test_liveness_command_on_clutter_runs_every_obstacles_band(tmp_path, capsys):
+    out = tmp_path / "clutter.json"
+    argv = ["--scenario", "clutter", "--layouts", "1", "--dt", "0.2", "--bound", "0.25"]
+    rows = liveness.main(
+        [*argv, "--models", "uniform", "--seconds", "20", "--out", str(out), "--no-progress"]
+    )
+    printed = capsys.readouterr().out
+    starts = sum(len(s) for _, s in liveness.clutter_band(layouts=1))
+    assert [(r.scenario, r.supervised, r.runs) for r in rows] == [
+        ("clutter", True, starts),
+        ("clutter", False, starts),
+    ]
+    assert rows[0].violating == 0  # (reaching the goal: tests/wrappers/test_liveness.py, over longer runs)
+    assert printed.count("| clutter | 0.2 | uniform | 0.25 |") == 2
+    assert json.loads(out.read_text())[0]["scenario"] == "clutter"

@@ -1,10 +1,14 @@
 """Liveness: every activation of the avoider ends in X1, and every supervised run reaches the goal,
-from the hysteresis band itself (on ρ to within 1 nm, inside the band, exactly on R)."""
+from the hysteresis band itself (on ρ to within 1 nm, inside the band, exactly on R), on the
+paper scenario and about every obstacle of clutter layouts."""
+
+import math
 
 import pytest
 
-from benchmarks.liveness import band_starts, measure, run
+from benchmarks.liveness import CLUTTER_OBSTACLES, band_starts, clutter_band, measure, run
 from multigoal_env import UniformDisturbance
+from multigoal_env.scenario import Obstacle, Scenario
 
 
 def check_live(trajectories):
@@ -53,3 +57,94 @@ def test_under_a_constant_bias_every_run_ends_where_the_controller_alone_ends(dt
     supervised = measure(dt, "bias", bias, supervised=True, seconds=seconds)
     assert alone.violating > 0 and supervised.violating == 0
     assert supervised.final_max <= alone.final_max + 0.01
+
+
+def test_clutter_bands_circle_every_obstacle_outside_every_safety_disk():
+    groups = clutter_band(layouts=3, bearings=6, headings=2)
+    assert len(groups) == 3
+    for scenario, starts in groups:
+        rows = scenario.rows
+        assert CLUTTER_OBSTACLES[0] <= len(rows) <= CLUTTER_OBSTACLES[1]
+        assert len(starts) == len(rows) * 4 * 6 * 2  # no start of these falls in another disk
+        on = {"rho": 0, "middle": 0, "R": 0, "beyond": 0}
+        for x, y, _ in starts:
+            gaps = [(math.hypot(x - cx, y - cy), rho, big_r) for cx, cy, rho, big_r in rows]
+            assert all(d > rho for d, rho, _ in gaps)
+            d, rho, big_r = min(gaps, key=lambda g: g[0] - g[2])  # the obstacle whose band it is in
+            for name, radius in (
+                ("rho", rho + 1e-9), ("middle", 0.5 * (rho + big_r)), ("R", big_r), ("beyond", big_r + 1e-9)
+            ):  # fmt: skip
+                on[name] += abs(d - radius) < 1e-12
+        assert set(on.values()) == {len(rows) * 6 * 2}
+
+
+def test_a_band_start_inside_another_safety_disk_is_left_out():
+    # Release disks 1e-10 apart, the second one's safety disk 1e-10 inside its release circle:
+    # the first obstacle's start on R + 1 nm, towards the second, lies inside that safety disk.
+    scenario = Scenario(
+        obstacles=(
+            Obstacle(center=(0.0, 0.0), safety_distance=0.5, release_distance=0.55),
+            Obstacle(center=(1.1 + 1e-10, 0.0), safety_distance=0.55 - 1e-10, release_distance=0.55),
+        ),
+        goal=(0.0, 3.0),
+    )
+    starts = band_starts(bearings=4, headings=1, scenario=scenario)
+    assert len(starts) == 2 * 4 * 4 - 1
+    assert (0.55 + 1e-9, 0.0, -math.pi) not in starts and (0.55, 0.0, -math.pi) in starts
+
+
+def test_about_every_clutter_obstacle_every_run_reaches_the_goal():
+    groups = clutter_band(layouts=1, bearings=4, headings=2)
+    for scenario, starts in groups:
+        check_live(run(starts, 0.2, scenario=scenario))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("bound", [0.25, 0.5])
+def test_about_every_clutter_obstacle_under_a_bounded_uniform_disturbance_every_run_reaches_the_goal(bound):
+    # At dt = 0.05 (docs/liveness_clutter-stdout.md: every run, the latest after 13.7 s at 0.5).
+    # Not at dt = 0.2: there 5 and 99 of the 768 runs were still short of the goal after 120 s
+    # (see the expected failure below).
+    disturbance = UniformDisturbance(speed=bound, turn_rate=bound)
+    for scenario, starts in clutter_band(layouts=2):
+        check_live(run(starts, 0.05, disturbance, scenario=scenario, seconds=60.0))
+
+
+@pytest.mark.slow
+def test_in_clutter_under_a_constant_bias_every_run_ends_where_the_controller_alone_ends():
+    groups = clutter_band(layouts=2)
+    alone = measure(0.05, "bias", 0.25, supervised=False, scenario="clutter", starts=groups)
+    supervised = measure(0.05, "bias", 0.25, supervised=True, scenario="clutter", starts=groups)
+    assert alone.violating > 0 and supervised.violating == 0
+    assert supervised.final_max <= alone.final_max + 0.01
+
+
+@pytest.mark.xfail(strict=True, reason="open: a livelock in clutter under a declared bias (README, liveness)")
+def test_behind_a_clutter_obstacle_under_a_bias_the_supervised_run_ends_where_the_controller_alone_ends():
+    # Start 65 of the first clutter layout, in the band of the obstacle at (-1.52, 0.66), the goal
+    # behind it, a bias of 0.5 at dt = 0.05. Alone the controller crosses the obstacle and ends
+    # within 0.5 m of the goal. Supervised, each activation latches a B round the obstacle on the
+    # circle about the goal, but the grown release set is reached (and tau_D has passed) long
+    # before B: control is handed back, the go-to-goal step towards the obstacle is refused
+    # again, and the robot cycles by its start (about 280 switches in 120 s, 2.08 m from the goal).
+    from agents import GoalStabilizer
+    from agents.recording import record_episode
+    from multigoal_env import ConstantBiasDisturbance, MultigoalUnicycleEnv
+    from wrappers import SupervisorWrapper
+
+    scenario, starts = clutter_band()[0]
+
+    def episode(supervised):  # as benchmarks.liveness.run does it for the 66th start (seed 65)
+        env = MultigoalUnicycleEnv(
+            scenario=scenario,
+            dt=0.05,
+            disturbance=ConstantBiasDisturbance(speed=0.5, turn_rate=0.5),
+            terminate_on_violation=False,
+        )
+        env = SupervisorWrapper(env) if supervised else env
+        policy = GoalStabilizer(scaling=env.unwrapped.action_scaling)
+        return record_episode(env, policy, seed=65, options={"state": starts[65]}, max_steps=2400)
+
+    alone, supervised = episode(False), episode(True)
+    assert supervised.clearance.min() >= 0.0
+    assert supervised.y1[-1] <= max(alone.y1[-1], 0.5) + 0.01
