@@ -33,9 +33,11 @@ def _scalar_sinc(x: float) -> float:
     return math.sin(x) / x if x != 0.0 else 1.0
 
 
-# NumPy evaluates float64 sin and cos one element at a time, but tan with SIMD (about 7 times
-# faster on a batch); so the array primitives go through the half-angle tangent t = tan(x/2):
-# cos x = (1 - t²)/(1 + t²), sin x = 2t/(1 + t²), exact to a few units in the last place.
+# NumPy evaluates float64 sin and cos one element at a time, and tan with SIMD where the CPU has
+# AVX-512 (about 7 times faster on a batch there; element by element elsewhere, as fast as a sin:
+# one tan still replaces a sin and a cos); so the array primitives go through the half-angle
+# tangent t = tan(x/2): cos x = (1 - t²)/(1 + t²), sin x = 2t/(1 + t²), exact to a few units in
+# the last place.
 
 
 def _array_cos_sin(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
