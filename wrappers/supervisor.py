@@ -99,12 +99,12 @@ def transition(
             the caller knows which its values need (:func:`~multigoal_env.mathops.ops_for` of
             them otherwise).
     """
-    if ops is None:
-        ops = ops_for(mode, switch_time, time, in_inner, leaves_outer, dwell_time)
     if release is None:
         release = releases(mode, switch_time, time, in_inner, dwell_time)
     if _by_index(mode, switch_time, time, release, leaves_outer):
         return _transition_by_index(mode, switch_time, time, leaves_outer, release)
+    if ops is None:
+        ops = ops_for(mode, switch_time, time, in_inner, leaves_outer, dwell_time)
     mode = ops.where(release, NOMINAL, mode)
     engage = (mode == NOMINAL) & leaves_outer
     return Transition(

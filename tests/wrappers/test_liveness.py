@@ -104,7 +104,7 @@ def test_about_every_clutter_obstacle_every_run_reaches_the_goal():
 def test_about_every_clutter_obstacle_under_a_bounded_uniform_disturbance_every_run_reaches_the_goal(bound):
     # At dt = 0.05 (docs/liveness_clutter-stdout.md: every run, the latest after 13.7 s at 0.5).
     # Not at dt = 0.2: there 5 and 99 of the 768 runs were still short of the goal after 120 s
-    # (see the expected failure below).
+    # (README, liveness: not yet live in clutter under every declared bound).
     disturbance = UniformDisturbance(speed=bound, turn_rate=bound)
     for scenario, starts in clutter_band(layouts=2):
         check_live(run(starts, 0.05, disturbance, scenario=scenario, seconds=60.0))
