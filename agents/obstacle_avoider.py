@@ -244,6 +244,18 @@ class ObstacleAvoider(AnalyticPolicy):
       :math:`|p - c_k| - R_k`; release disks are disjoint, so there is at most one), with the
       same speed law and :math:`\omega = k_2 \alpha_{out}`, until it is in X1. It never rests
       outside X1.
+    * **An activation lasts until B (or its time).** The paper hands control back as soon as the
+      robot is in X1 with :math:`\tau_D` passed, wherever it is on its way to B. With a B far
+      round the obstacle (below), that is long before B: behind a clutter obstacle, under a
+      constant bias of 0.5 at ``dt = 0.05``, the go-to-goal step was refused again a few steps
+      after each hand-back, and each new activation latched a B from where the last one had left
+      the robot: about 280 switches in 120 s, 2.08 m from the goal (alone: 0.50). :meth:`holds`
+      asks the supervisor to keep mode 2 while the robot is on its way to B (short of the line
+      through B perpendicular to A→B), for at most :meth:`hold_time`, the time the law needs
+      along the chord. That bound is what makes every activation end: one that cannot reach B
+      (the certificate's fallback acting, a turn-rate disturbance beyond
+      :math:`k_2\varepsilon\pi`) ends at that time, in X1, as the paper's does. With the
+      paper's B just beyond R, the hold adds at most the last :math:`m` of the way.
     * **An activation beyond R makes progress.** An activation point already beyond
       :math:`R + m` (predictive triggering at a large ``dt``, disturbances) gets B beyond A, and
       at least as far from c as the point of the circle about the goal from which the straight
@@ -415,6 +427,52 @@ class ObstacleAvoider(AnalyticPolicy):
         r""":math:`\ln(R^*/ρ) / \cos(\varepsilon\pi)` for an activation at ρ, elementwise."""
         ops = ops_for(rho, big_r)
         return ops.log(self.target_distance(rho, rho, big_r) / rho) / math.cos(self.epsilon * math.pi)
+
+    # ------------------------------------------------------------------------------------------
+    # How long an activation holds
+
+    def hold_time(self, latch: np.ndarray) -> np.ndarray:
+        r"""The longest an activation holds mode 2 on its way to B [s], per latch row:
+
+        .. math::
+
+            T_B = T'_{\max} + \frac{|B - A|}{|A - c| \cos(\varepsilon\pi)},
+
+        the time the law needs along the chord A→B: the heading settles within
+        :math:`\varepsilon\pi` of B's direction within :math:`T'_{\max}`, then the distance to B
+        falls at :math:`v \cos(\varepsilon\pi)` or faster, with :math:`v \ge |p - c| \ge |A - c|`
+        on a chord that heads out of the obstacle (:func:`outward_target`; the speed margin
+        makes up for a speed disturbance). An estimate, not a guarantee under disturbance: its
+        role is to end the hold of :meth:`holds` in bounded time.
+
+        :param latch: latch rows ``(c, A, B, active)``, ``(n, 7)``.
+        """
+        c_x, c_y, a_x, a_y, b_x, b_y, _ = latch.T
+        speed = np.maximum(np.hypot(a_x - c_x, a_y - c_y), _TINY) * math.cos(self.epsilon * math.pi)
+        return self._turn_time() + np.hypot(b_x - a_x, b_y - a_y) / speed
+
+    def holds_batch(self, states: np.ndarray, latch: np.ndarray, elapsed: np.ndarray) -> np.ndarray:
+        """:meth:`holds` for a batch: robots at ``states`` ``(n, 3)`` with latch rows ``(n, 7)``,
+        ``elapsed`` [s] since their activations began; a bool array."""
+        c_x, c_y, a_x, a_y, b_x, b_y, active = latch.T
+        x, y = states[:, 0], states[:, 1]
+        en_route = (b_x - x) * (b_x - a_x) + (b_y - y) * (b_y - a_y) > 0.0
+        return en_route & (active > 0.0) & (elapsed < self.hold_time(latch))
+
+    def holds(self, state: Any, elapsed: float) -> bool:
+        """Whether the activation still needs mode 2 ``elapsed`` seconds after it began, whatever
+        the release set says: while the robot is on its way to the latched B (short of the line
+        through B perpendicular to A→B), for at most :meth:`hold_time`. The supervisor wrappers
+        hand control back only once this is False, :math:`\\tau_D` has passed and the robot is
+        in X1 (see the class notes). False without a latch.
+
+        :param state: the current state ``(x, y, θ)``.
+        :param elapsed: the time since the activation began [s].
+        """
+        if self._latch is None or len(self._latch) != 1:
+            return False
+        position = np.array([[float(state[0]), float(state[1]), 0.0]])
+        return bool(self.holds_batch(position, self._latch, np.array([float(elapsed)]))[0])
 
     # ------------------------------------------------------------------------------------------
     # The latch

@@ -201,10 +201,22 @@ def behind_the_obstacle():
     return [s for s in grid() if line_to_goal_clearance(s) < -0.1]
 
 
+class UnheldAvoider(ObstacleAvoider):
+    """The paper's avoider without its hold on the way to B (:meth:`ObstacleAvoider.holds`)."""
+
+    holds = None
+    holds_batch = None
+
+
 def simulate_short_dwell(starts, dwell_time=0.1):
     """The supervised go-to-goal controller with a dwell time too short for the avoider to reach
-    X1 in it: the release rule alone then decides where control goes back."""
-    env = SupervisorWrapper(MultigoalUnicycleEnv(scenario="paper", dt=0.05), dwell_time=dwell_time)
+    X1 in it, and without the avoider's hold on the way to B: the release rule alone then decides
+    where control goes back."""
+    env = SupervisorWrapper(
+        MultigoalUnicycleEnv(scenario="paper", dt=0.05),
+        dwell_time=dwell_time,
+        safe_controller=UnheldAvoider(),
+    )
     policy = GoalStabilizer(scaling=env.unwrapped.action_scaling)
     return [record_episode(env, policy, seed=0, options={"state": s}, max_steps=600) for s in starts]
 

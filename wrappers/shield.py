@@ -17,7 +17,11 @@ The decision at time :math:`t_k`, robot by robot:
    would take it outside :math:`X_2` by :math:`t_{k+1}` (exact zero-order-hold prediction);
 3. the mode for the coming period from eq. (9), with the dwell time :math:`\tau_D`; under a
    declared disturbance bound the release set is :math:`X_1` of the obstacles grown by the
-   certificate's reach (:func:`_grown`), the set the safe controller is also given;
+   certificate's reach (:func:`_grown`), the set the safe controller is also given; and a
+   safe controller that *holds* (the optional ``holds`` of :class:`SafeController`; the paper's
+   has it) keeps mode 2 past that release while it says so, for a time it bounds: a departure
+   from eq. (9), after which mode 2 ends in :math:`X_1`, after :math:`\tau_D`, once the
+   activation is done (:meth:`agents.ObstacleAvoider.holds` says why);
 4. on (re-)activation, the safe controller latches; its *trigger state* is the state that left
    :math:`X_2`: the current one, or the predicted one if the current state is still inside;
 5. the applied action: nominal in mode 1, the safe controller's in mode 2.
@@ -90,6 +94,10 @@ class SafeController(Protocol):
     that left X2 as ``trigger_state``; ``act`` gives the inputs ``(v, ω)`` [m/s, rad/s];
     ``dwell_time`` is the :math:`\\tau_D` that the controller needs on the scenario.
     :class:`agents.ObstacleAvoider` is the paper's.
+
+    Optionally, ``holds(state, elapsed)``: whether the activation still needs mode 2 ``elapsed``
+    seconds after it began; the wrapper hands control back only once it is False (it must turn
+    False within a bounded time, or mode 2 never ends). Without it, the release is eq. (9)'s.
     """
 
     def reset(self, state: Any, scenario: Any, *, trigger_state: Any = None) -> None: ...
@@ -105,7 +113,8 @@ class BatchSafeController(SafeController, Protocol):
 
     ``latch_batch(states, layouts, trigger_states)`` returns one latch row per robot,
     ``act_batch(states, latch, layouts)`` the inputs ``(v, ω)`` as arrays, ``dwell_times(layouts)`` one
-    :math:`\\tau_D` per layout.
+    :math:`\\tau_D` per layout; optionally ``holds_batch(states, latch, elapsed)``: ``holds`` per
+    robot, a bool array.
     """
 
     def latch_batch(self, states: np.ndarray, layouts: Any, trigger_states: np.ndarray) -> np.ndarray: ...
@@ -242,6 +251,9 @@ class SinglePlant:
         self.scaling = base.action_scaling
         self.certify = True
         """Whether applied actions are certified (the predictive trigger); set by the core."""
+        holds = getattr(controller, "holds", None)
+        self.holds = holds if callable(holds) else None
+        """The safe controller's optional ``holds``, or None (eq. (9)'s release)."""
         self._view: tuple[Any, Any, float, float] = (None, None, 0.0, math.inf)
         # (the scenario in force, the one the safe controller sees, the growth between them, and
         # the scenario's smallest safety distance)
@@ -286,6 +298,11 @@ class SinglePlant:
         """In X1 of the grown scenario: the release set of eq. (9) as the shield applies it."""
         growth = self._safe_view()[2]
         return outputs.in_x1 if growth == 0.0 else outputs.release_margin >= growth
+
+    def hold(self, release: bool, elapsed: float) -> bool:
+        """``release``, unless the safe controller still ``holds`` mode 2, ``elapsed`` seconds into
+        its activation (asked only at a release)."""
+        return release and not bool(self.holds(self.base.state, elapsed))
 
     def read(self, action: Any) -> np.ndarray:
         return read_nominal(action, self.dtype)
@@ -387,6 +404,9 @@ class BatchPlant:
         self.scaling = base.action_scaling
         self.certify = True
         """Whether applied actions are certified (the predictive trigger); set by the core."""
+        holds = getattr(controller, "holds_batch", None)
+        self.holds = holds if callable(holds) else None
+        """The safe controller's optional ``holds_batch``, or None (eq. (9)'s release)."""
         self._growth: np.ndarray | None = None
         """Per robot, the growth of its obstacles for the safe controller [m]; None for none."""
         self._safe_layouts: Any = None
@@ -435,6 +455,21 @@ class BatchPlant:
     def releasable(self, outputs: Any) -> np.ndarray:
         """In X1 of the grown layouts: the release set of eq. (9) as the shield applies it."""
         return outputs.in_x1 if self._growth is None else outputs.release_margin >= self._growth
+
+    def hold(self, release: np.ndarray, elapsed: np.ndarray) -> np.ndarray:
+        """``release``, but False for the robots whose safe controller still ``holds`` mode 2,
+        ``elapsed`` seconds into their activations (asked only of the robots released)."""
+        rows = np.flatnonzero(release)
+        if not len(rows) or self.latch_rows is None:
+            return release
+        held = np.asarray(
+            self.holds(self.base.states[rows], self.latch_rows[rows], elapsed[rows]), dtype=bool
+        )
+        if not held.any():
+            return release
+        release = release.copy()
+        release[rows[held]] = False
+        return release
 
     def read(self, actions: Any) -> np.ndarray:
         return read_nominal_batch(self.base, actions)
@@ -692,6 +727,8 @@ class ShieldCore:
         leaves = in_x2 ^ True  # not in X2 (for a bool or a bool array)
         releasable = plant.releasable(outputs)
         release = releases(self.mode, self.switch_time, time, releasable, self.dwell_time)
+        if plant.holds is not None:  # the safe controller keeps mode 2 while it holds
+            release = plant.hold(release, time - self.switch_time)
         predictive = self._predictive
         if predictive:
             # The nominal step's certificate decides only where the nominal action may act (mode 1

@@ -440,3 +440,65 @@ def test_act_batch_is_the_law_robot_by_robot_on_the_way_and_past_b(seed, margin)
         a_to_b = b[i] - latch[i, 2:4]
         past += float(np.dot(b[i] - states[i, :2], a_to_b)) <= 0.0
     assume(past > 0)
+
+
+def test_the_hold_time_is_the_turn_time_and_the_chord_at_the_activation_speed():
+    avoider = ObstacleAvoider()
+    a = (0.5, 1.2)  # 0.7 from c, behind the obstacle: B far round
+    avoider.reset((*a, 0.0), PAPER)
+    b = avoider.target
+    expected = math.log(24.0) / 5.0 + math.dist(a, b) / (0.7 * math.cos(math.pi / 24.0))
+    assert avoider.hold_time(avoider._latch)[0] == pytest.approx(expected, rel=1e-12)
+    assert expected > 2.0 * avoider.dwell_time(PAPER)  # the hold outlasts tau_D here
+
+
+def test_the_avoider_holds_on_the_way_to_b_and_for_at_most_its_hold_time():
+    avoider = ObstacleAvoider()
+    assert not avoider.holds((0.5, 1.2, 0.0), 0.0)  # no latch: nothing to hold
+    a = np.array([0.5, 1.2])
+    avoider.reset((*a, 0.0), PAPER)
+    b = np.asarray(avoider.target)
+    limit = float(avoider.hold_time(avoider._latch)[0])
+    along = (b - a) / np.linalg.norm(b - a)
+    for s, elapsed, held in [
+        (0.0, 0.0, True),  # at A
+        (0.5, limit - 1e-9, True),  # half way, just within the time
+        (0.5, limit, False),  # half way, the time is up
+        (0.999, 0.1, True),  # a hair short of B
+        (1.001, 0.1, False),  # past the line through B perpendicular to A→B
+    ]:
+        p = a + s * (b - a)
+        assert avoider.holds((*p, 1.0), elapsed) is held, (s, elapsed)
+    # off the chord: past the perpendicular line through B is past, wherever across it
+    side = np.array([-along[1], along[0]])
+    assert not avoider.holds((*(b + 0.01 * along + 0.3 * side), 0.0), 0.0)
+    assert avoider.holds((*(b - 0.01 * along + 0.3 * side), 0.0), 0.0)
+
+
+@given(seed=st.integers(0, 2**16))
+def test_holds_batch_is_holds_robot_by_robot(seed):
+    rng = np.random.default_rng(seed)
+    avoider = ObstacleAvoider()
+    n = 6
+    starts = rng.uniform(-0.2, 1.2, (n, 2))
+    states = np.column_stack([rng.uniform(-0.2, 1.2, (n, 2)), rng.uniform(-3, 3, n)])
+    elapsed = rng.uniform(0.0, 3.0, n)
+    rows = []
+    for i in range(n):
+        avoider.reset((*starts[i], 0.0), PAPER)
+        rows.append(avoider._latch[0])
+        assert avoider.holds(states[i], elapsed[i]) == bool(
+            avoider.holds_batch(states[i : i + 1], avoider._latch, elapsed[i : i + 1])[0]
+        )
+    latch = np.array(rows)
+    batch = avoider.holds_batch(states, latch, elapsed)
+    assert batch.dtype == np.bool_
+    for i in range(n):
+        avoider._latch = latch[i : i + 1]
+        assert batch[i] == avoider.holds(states[i], elapsed[i])
+
+
+def test_an_inactive_latch_never_holds():
+    avoider = ObstacleAvoider()
+    avoider.reset((0.0, 0.0, 0.0), Scenario(obstacles=()))
+    assert not avoider.holds((0.3, 0.3, 0.0), 0.0)

@@ -119,32 +119,53 @@ def test_in_clutter_under_a_constant_bias_every_run_ends_where_the_controller_al
     assert supervised.final_max <= alone.final_max + 0.01
 
 
-@pytest.mark.xfail(strict=True, reason="open: a livelock in clutter under a declared bias (README, liveness)")
-def test_behind_a_clutter_obstacle_under_a_bias_the_supervised_run_ends_where_the_controller_alone_ends():
-    # Start 65 of the first clutter layout, in the band of the obstacle at (-1.52, 0.66), the goal
-    # behind it, a bias of 0.5 at dt = 0.05. Alone the controller crosses the obstacle and ends
-    # within 0.5 m of the goal. Supervised, each activation latches a B round the obstacle on the
-    # circle about the goal, but the grown release set is reached (and tau_D has passed) long
-    # before B: control is handed back, the go-to-goal step towards the obstacle is refused
-    # again, and the robot cycles by its start (about 280 switches in 120 s, 2.08 m from the goal).
+BEHIND = 65
+"""Start 65 of the first clutter layout: in the band of the obstacle at (-1.52, 0.66), the goal
+behind it."""
+
+
+def behind_a_clutter_obstacle(supervised):
+    """Start 65 of the first clutter layout under a bias of 0.5 at dt = 0.05, as
+    benchmarks.liveness.run runs it (seed 65), supervised or alone."""
     from agents import GoalStabilizer
     from agents.recording import record_episode
     from multigoal_env import ConstantBiasDisturbance, MultigoalUnicycleEnv
     from wrappers import SupervisorWrapper
 
     scenario, starts = clutter_band()[0]
+    env = MultigoalUnicycleEnv(
+        scenario=scenario,
+        dt=0.05,
+        disturbance=ConstantBiasDisturbance(speed=0.5, turn_rate=0.5),
+        terminate_on_violation=False,
+    )
+    env = SupervisorWrapper(env) if supervised else env
+    policy = GoalStabilizer(scaling=env.unwrapped.action_scaling)
+    return record_episode(env, policy, seed=BEHIND, options={"state": starts[BEHIND]}, max_steps=2400)
 
-    def episode(supervised):  # as benchmarks.liveness.run does it for the 66th start (seed 65)
-        env = MultigoalUnicycleEnv(
-            scenario=scenario,
-            dt=0.05,
-            disturbance=ConstantBiasDisturbance(speed=0.5, turn_rate=0.5),
-            terminate_on_violation=False,
-        )
-        env = SupervisorWrapper(env) if supervised else env
-        policy = GoalStabilizer(scaling=env.unwrapped.action_scaling)
-        return record_episode(env, policy, seed=65, options={"state": starts[65]}, max_steps=2400)
 
-    alone, supervised = episode(False), episode(True)
+def check_ends_where_alone_ends(alone, supervised):
     assert supervised.clearance.min() >= 0.0
     assert supervised.y1[-1] <= max(alone.y1[-1], 0.5) + 0.01
+
+
+def test_behind_a_clutter_obstacle_under_a_bias_the_supervised_run_ends_where_the_controller_alone_ends():
+    # Alone the controller crosses the obstacle and ends within 0.5 m of the goal. Supervised,
+    # each activation holds mode 2 until its B round the obstacle (ObstacleAvoider.holds).
+    alone, supervised = behind_a_clutter_obstacle(False), behind_a_clutter_obstacle(True)
+    check_ends_where_alone_ends(alone, supervised)
+    assert supervised.switches.sum() <= 10
+
+
+def test_without_the_hold_on_the_way_to_b_the_run_behind_a_clutter_obstacle_cycles(monkeypatch):
+    # The mutant the test above must catch: released as soon as in the grown X1 with tau_D
+    # passed, long before B, the go-to-goal step was refused again a few steps later, each new
+    # activation latched a B from where the last had left the robot, and the robot cycled by
+    # its start (about 280 switches in 120 s, 2.08 m from the goal).
+    from agents import ObstacleAvoider
+
+    monkeypatch.setattr(ObstacleAvoider, "holds", None)
+    alone, supervised = behind_a_clutter_obstacle(False), behind_a_clutter_obstacle(True)
+    with pytest.raises(AssertionError):
+        check_ends_where_alone_ends(alone, supervised)
+    assert supervised.switches.sum() > 200

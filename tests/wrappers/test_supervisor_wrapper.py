@@ -279,3 +279,57 @@ def test_a_safe_controllers_nan_is_never_applied(nan):
         assert not (info["overridden"] and not info["fallback"])  # mode 2: always the fallback
         if terminated:
             break
+
+
+class HoldFor(ObstacleAvoider):
+    """The paper's avoider, holding every activation for ``hold`` seconds (and recording when it
+    is asked)."""
+
+    def __init__(self, hold):
+        super().__init__()
+        self.hold = hold
+        self.asked = []
+
+    def holds(self, state, elapsed):
+        self.asked.append(elapsed)
+        return elapsed < self.hold - 1e-9
+
+    def holds_batch(self, states, latch, elapsed):
+        self.asked.extend(elapsed.tolist())
+        return elapsed < self.hold - 1e-9
+
+
+def first_activation_steps(env, start=(0.5, 1.02, 0.0), steps=120):
+    """How many steps the activation that starts the episode (in the band, behind the obstacle)
+    lasts, under the go-to-goal controller."""
+    policy = GoalStabilizer(scaling=env.unwrapped.action_scaling)
+    vector = hasattr(env, "num_envs")
+    obs, info = env.reset(seed=0, options={"state": np.array([start]) if vector else start})
+    assert np.all(info["supervisor_mode"] == 2)
+    for k in range(steps):
+        obs, _, _, _, info = env.step(policy.predict(obs)[0])
+        if np.all(info["supervisor_mode"] == 1):
+            return k
+    return steps
+
+
+@pytest.mark.parametrize("vector", [False, True])
+def test_a_safe_controller_that_holds_keeps_mode_2_past_the_release_for_as_long_as_it_holds(vector):
+    from multigoal_env import MultigoalUnicycleEnv, MultigoalUnicycleVectorEnv, paper_scenario
+    from wrappers import VectorSupervisorWrapper
+
+    def make(controller):
+        if vector:
+            return VectorSupervisorWrapper(
+                MultigoalUnicycleVectorEnv(1, scenario="paper", dt=0.05), safe_controller=controller
+            )
+        return SupervisorWrapper(MultigoalUnicycleEnv(scenario="paper", dt=0.05), safe_controller=controller)
+
+    unheld = HoldFor(0.0)
+    released = first_activation_steps(make(unheld))  # eq. (9): in X1 with tau_D passed
+    assert unheld.asked and min(unheld.asked) >= ObstacleAvoider().dwell_time(paper_scenario()) - 1e-9
+    for hold in (2.0, 3.0):
+        held = HoldFor(hold)
+        steps = first_activation_steps(make(held))
+        assert released < round(hold / 0.05) == steps  # handed back at the first step the hold ends
+        assert max(held.asked) == pytest.approx(hold)  # asked at releases only, until it let go
