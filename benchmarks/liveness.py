@@ -249,7 +249,7 @@ def measure_rows(
         (dt, model, bound, supervised)
         for dt in dts
         for model in models
-        for bound in bounds
+        for bound in ((0.0,) if model == "none" else bounds)  # no disturbance: no bound to vary
         for supervised in (True, False)
     ]
     with tqdm(grid, unit="row", disable=not progress, desc="liveness") as bar:
@@ -316,10 +316,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--models",
         nargs="+",
-        choices=["uniform", "bias"],
-        default=["uniform", "bias"],
+        choices=["none", "uniform", "bias"],
+        default=["none", "uniform", "bias"],
         metavar="MODEL",
-        help="disturbance models: uniform (a fresh draw every step), bias (constant, of full magnitude)",
+        help=(
+            "disturbance models: none (one row per period, whatever --bound), uniform (a fresh "
+            "draw every step), bias (constant, of full magnitude)"
+        ),
     )
     parser.add_argument(
         "--seconds", type=positive_float, default=60.0, metavar="T", help="time limit of a run [s]"

@@ -85,3 +85,15 @@ def test_liveness_command_on_clutter_runs_every_obstacles_band(tmp_path, capsys)
     assert rows[0].violating == 0  # (reaching the goal: tests/wrappers/test_liveness.py, over longer runs)
     assert printed.count("| clutter | 0.2 | uniform | 0.25 |") == 2
     assert json.loads(out.read_text())[0]["scenario"] == "clutter"
+
+
+def test_liveness_rows_without_disturbance_come_once_per_period_whatever_the_bounds():
+    starts = liveness.band_starts(bearings=2, headings=1)
+    rows = liveness.measure_rows([0.2, 0.05], ["none", "uniform"], [0.25, 0.5], seconds=0.4, starts=starts)
+    assert [(r.dt, r.model, r.bound, r.supervised) for r in rows] == [
+        (dt, model, bound, supervised)
+        for dt in (0.2, 0.05)
+        for model, bound in (("none", 0.0), ("uniform", 0.25), ("uniform", 0.5))
+        for supervised in (True, False)
+    ]
+    assert liveness.build_parser().parse_args([]).models == ["none", "uniform", "bias"]

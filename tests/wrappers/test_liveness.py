@@ -100,6 +100,13 @@ def test_about_every_clutter_obstacle_every_run_reaches_the_goal():
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("dt", [0.2, 0.05])
+def test_about_every_clutter_obstacle_of_two_layouts_every_run_reaches_the_goal_at_both_periods(dt):
+    for scenario, starts in clutter_band(layouts=2):
+        check_live(run(starts, dt, scenario=scenario, seconds=30.0))
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("bound", [0.25, 0.5])
 def test_about_every_clutter_obstacle_under_a_bounded_uniform_disturbance_every_run_reaches_the_goal(bound):
     # At dt = 0.05 (docs/liveness_clutter-stdout.md: every run, the latest after 13.7 s at 0.5).
