@@ -255,7 +255,8 @@ class ObstacleAvoider(AnalyticPolicy):
       along the chord. That bound is what makes every activation end: one that cannot reach B
       (the certificate's fallback acting, a turn-rate disturbance beyond
       :math:`k_2\varepsilon\pi`) ends at that time, in X1, as the paper's does. With the
-      paper's B just beyond R, the hold adds at most the last :math:`m` of the way.
+      paper's B just beyond R, the hold adds the last stretch of the chord, from R to the line
+      through B (0.022 m at most on the paper scenario, the chord crossing R obliquely).
     * **An activation beyond R makes progress.** An activation point already beyond
       :math:`R + m` (predictive triggering at a large ``dt``, disturbances) gets B beyond A, and
       at least as far from c as the point of the circle about the goal from which the straight
@@ -442,8 +443,12 @@ class ObstacleAvoider(AnalyticPolicy):
         :math:`\varepsilon\pi` of B's direction within :math:`T'_{\max}`, then the distance to B
         falls at :math:`v \cos(\varepsilon\pi)` or faster, with :math:`v \ge |p - c| \ge |A - c|`
         on a chord that heads out of the obstacle (:func:`outward_target`; the speed margin
-        makes up for a speed disturbance). An estimate, not a guarantee under disturbance: its
-        role is to end the hold of :meth:`holds` in bounded time.
+        makes up for a speed disturbance). A continuous-time estimate, not a bound: the sampled
+        heading loop overshoots when :math:`k_2\,dt > 1` (at ``dt = 0.3`` the robot comes up to
+        3 cm closer to c than A, and most activations outlast it), and the saturated speed or
+        turn rate, the certificate's fallback or a disturbance without a speed margin slow the
+        robot. Its role is to end the hold of :meth:`holds` in bounded time; an activation that
+        outlasts it ends as the paper's does, in X1 after :math:`\tau_D`.
 
         :param latch: latch rows ``(c, A, B, active)``, ``(n, 7)``.
         """

@@ -18,10 +18,12 @@ The decision at time :math:`t_k`, robot by robot:
 3. the mode for the coming period from eq. (9), with the dwell time :math:`\tau_D`; under a
    declared disturbance bound the release set is :math:`X_1` of the obstacles grown by the
    certificate's reach (:func:`_grown`), the set the safe controller is also given; and a
-   safe controller that *holds* (the optional ``holds`` of :class:`SafeController`; the paper's
-   has it) keeps mode 2 past that release while it says so, for a time it bounds: a departure
-   from eq. (9), after which mode 2 ends in :math:`X_1`, after :math:`\tau_D`, once the
-   activation is done (:meth:`agents.ObstacleAvoider.holds` says why);
+   safe controller that *holds* (the optional ``holds`` of :class:`SafeController`; the default
+   :class:`agents.ObstacleAvoider` has it) keeps mode 2 past that release while it says so: a
+   departure from eq. (9), after which mode 2 ends in :math:`X_1`, after :math:`\tau_D`, once
+   the activation is done. The shield trusts the controller to let go in bounded time (the
+   avoider does, within :meth:`agents.ObstacleAvoider.hold_time`; its class notes say why it
+   holds); a controller without ``holds`` gets eq. (9) exactly, with either trigger;
 4. on (re-)activation, the safe controller latches; its *trigger state* is the state that left
    :math:`X_2`: the current one, or the predicted one if the current state is still inside;
 5. the applied action: nominal in mode 1, the safe controller's in mode 2.
@@ -139,6 +141,10 @@ def check_safe_controller(controller: Any, *, batched: bool) -> Any:
     """
     required = _BATCH_METHODS if batched else _SINGLE_METHODS
     missing = [name for name in required if not callable(getattr(controller, name, None))]
+    if batched and callable(getattr(controller, "holds", None)):
+        required = (*required, "holds_batch")  # else it would hold for one robot and not in a batch
+        if not callable(getattr(controller, "holds_batch", None)):
+            missing.append("holds_batch")
     if missing:
         protocol = "BatchSafeController" if batched else "SafeController"
         raise TypeError(
@@ -302,7 +308,14 @@ class SinglePlant:
     def hold(self, release: bool, elapsed: float) -> bool:
         """``release``, unless the safe controller still ``holds`` mode 2, ``elapsed`` seconds into
         its activation (asked only at a release)."""
-        return release and not bool(self.holds(self.base.state, elapsed))
+        if not release:
+            return False
+        held = self.holds(self.base.state, elapsed)
+        if not isinstance(held, (bool, np.bool_)):
+            raise TypeError(
+                f"Expected `safe_controller.holds(state, elapsed)` to return a bool, actually: {held!r}"
+            )
+        return not held
 
     def read(self, action: Any) -> np.ndarray:
         return read_nominal(action, self.dtype)
@@ -462,9 +475,12 @@ class BatchPlant:
         rows = np.flatnonzero(release)
         if not len(rows) or self.latch_rows is None:
             return release
-        held = np.asarray(
-            self.holds(self.base.states[rows], self.latch_rows[rows], elapsed[rows]), dtype=bool
-        )
+        held = self.holds(self.base.states[rows], self.latch_rows[rows], elapsed[rows])
+        if not (isinstance(held, np.ndarray) and held.dtype == np.bool_ and held.shape == rows.shape):
+            raise TypeError(
+                "Expected `safe_controller.holds_batch(states, latch, elapsed)` to return a bool "
+                f"array of shape {rows.shape}, actually: {held!r}"
+            )
         if not held.any():
             return release
         release = release.copy()

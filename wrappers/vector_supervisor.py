@@ -32,8 +32,8 @@ class VectorSupervisorWrapper(VectorWrapper):
 
     :param env: the native vector environment.
     :param safe_controller: the mode-2 controller, a :class:`wrappers.shield.BatchSafeController`
-        (checked at construction, ``TypeError`` naming what is missing); an
-        :class:`agents.ObstacleAvoider` with default gains by default (its margins those of
+        (optionally with ``holds_batch``; checked at construction, ``TypeError`` naming what is
+        missing); an :class:`agents.ObstacleAvoider` with default gains by default (its margins those of
         :meth:`wrappers.shield.ShieldSettings.default_avoider`).
     :param dwell_time: ``τ_D`` [s], or ``None`` for the avoider's, per robot and layout.
     :param trigger: ``"predictive"`` or ``"reactive"``.

@@ -161,7 +161,7 @@ def test_behind_a_clutter_obstacle_under_a_bias_the_supervised_run_ends_where_th
     # each activation holds mode 2 until its B round the obstacle (ObstacleAvoider.holds).
     alone, supervised = behind_a_clutter_obstacle(False), behind_a_clutter_obstacle(True)
     check_ends_where_alone_ends(alone, supervised)
-    assert supervised.switches.sum() <= 10
+    assert supervised.switches.sum() <= 5
 
 
 def test_without_the_hold_on_the_way_to_b_the_run_behind_a_clutter_obstacle_cycles(monkeypatch):

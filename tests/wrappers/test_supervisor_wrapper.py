@@ -299,22 +299,29 @@ class HoldFor(ObstacleAvoider):
         return elapsed < self.hold - 1e-9
 
 
-def first_activation_steps(env, start=(0.5, 1.02, 0.0), steps=120):
-    """How many steps the activation that starts the episode (in the band, behind the obstacle)
-    lasts, under the go-to-goal controller."""
+def first_activation(env, start, steps=160):
+    """The step at which the first activation under the go-to-goal controller begins (0: at the
+    reset), and how many steps it lasts."""
     policy = GoalStabilizer(scaling=env.unwrapped.action_scaling)
     vector = hasattr(env, "num_envs")
-    obs, info = env.reset(seed=0, options={"state": np.array([start]) if vector else start})
-    assert np.all(info["supervisor_mode"] == 2)
-    for k in range(steps):
+    obs, _ = env.reset(seed=0, options={"state": np.array([start]) if vector else start})
+    modes = []
+    for _ in range(steps):
         obs, _, _, _, info = env.step(policy.predict(obs)[0])
-        if np.all(info["supervisor_mode"] == 1):
-            return k
-    return steps
+        modes.append(int(np.squeeze(info["supervisor_mode"])))
+    modes = np.array(modes)  # modes[k]: the mode of the step from k dt to (k + 1) dt
+    begin = int(np.argmax(modes == 2))
+    assert modes[begin] == 2
+    return begin, int(np.argmax(modes[begin:] == 1))
 
 
 @pytest.mark.parametrize("vector", [False, True])
-def test_a_safe_controller_that_holds_keeps_mode_2_past_the_release_for_as_long_as_it_holds(vector):
+@pytest.mark.parametrize(
+    "start",
+    [(0.5, 1.02, 0.0), (0.5, 1.2, -math.pi / 2)],
+    ids=["in the band: at the reset", "in X1: steps later"],
+)
+def test_a_safe_controller_that_holds_keeps_mode_2_past_the_release_for_as_long_as_it_holds(vector, start):
     from multigoal_env import MultigoalUnicycleEnv, MultigoalUnicycleVectorEnv, paper_scenario
     from wrappers import VectorSupervisorWrapper
 
@@ -326,10 +333,64 @@ def test_a_safe_controller_that_holds_keeps_mode_2_past_the_release_for_as_long_
         return SupervisorWrapper(MultigoalUnicycleEnv(scenario="paper", dt=0.05), safe_controller=controller)
 
     unheld = HoldFor(0.0)
-    released = first_activation_steps(make(unheld))  # eq. (9): in X1 with tau_D passed
+    begin, released = first_activation(make(unheld), start)  # eq. (9): in X1 with tau_D passed
+    assert (begin == 0) == (start[1] < 1.1)
     assert unheld.asked and min(unheld.asked) >= ObstacleAvoider().dwell_time(paper_scenario()) - 1e-9
     for hold in (2.0, 3.0):
         held = HoldFor(hold)
-        steps = first_activation_steps(make(held))
-        assert released < round(hold / 0.05) == steps  # handed back at the first step the hold ends
+        # handed back at the first step at which the hold, counted from the activation, has ended
+        assert first_activation(make(held), start) == (begin, round(hold / 0.05))
+        assert released < round(hold / 0.05)
         assert max(held.asked) == pytest.approx(hold)  # asked at releases only, until it let go
+
+
+class Holding(ObstacleAvoider):
+    def __init__(self, single, batch):
+        super().__init__()
+        self.single, self.batch = single, batch
+
+    def holds(self, state, elapsed):
+        return self.single
+
+    def holds_batch(self, states, latch, elapsed):
+        return self.batch(len(states))
+
+
+@pytest.mark.parametrize(
+    ("single", "batch", "message"),
+    [
+        (
+            float("nan"),
+            None,
+            "Expected `safe_controller.holds(state, elapsed)` to return a bool, actually: nan",
+        ),
+        (np.array([True]), None, "to return a bool, actually: array([ True])"),
+        (None, lambda n: True, "holds_batch(states, latch, elapsed)` to return a bool array of shape (1,)"),
+        (None, lambda n: np.ones(n + 1, dtype=bool), "of shape (1,), actually: array([ True,  True])"),
+        (None, lambda n: np.full(n, np.nan), "of shape (1,), actually: array([nan])"),
+    ],
+)
+def test_a_safe_controllers_hold_must_be_a_bool(single, batch, message):
+    from multigoal_env import MultigoalUnicycleEnv, MultigoalUnicycleVectorEnv
+    from wrappers import VectorSupervisorWrapper
+
+    controller = Holding(single, batch)
+    if batch is None:
+        env = SupervisorWrapper(MultigoalUnicycleEnv(scenario="paper", dt=0.05), safe_controller=controller)
+    else:
+        env = VectorSupervisorWrapper(
+            MultigoalUnicycleVectorEnv(1, scenario="paper", dt=0.05), safe_controller=controller
+        )
+    with pytest.raises(TypeError, match=re.escape(message)):
+        first_activation(env, (0.5, 1.02, 0.0))
+
+
+def test_a_batch_controller_that_holds_must_hold_in_a_batch_too():
+    from multigoal_env import MultigoalUnicycleVectorEnv
+    from wrappers import VectorSupervisorWrapper
+
+    class SingleOnly(ObstacleAvoider):
+        holds_batch = None
+
+    with pytest.raises(TypeError, match=re.escape("has no holds_batch")):
+        VectorSupervisorWrapper(MultigoalUnicycleVectorEnv(1), safe_controller=SingleOnly())
