@@ -244,19 +244,24 @@ class ObstacleAvoider(AnalyticPolicy):
       :math:`|p - c_k| - R_k`; release disks are disjoint, so there is at most one), with the
       same speed law and :math:`\omega = k_2 \alpha_{out}`, until it is in X1. It never rests
       outside X1.
-    * **An activation lasts until B (or its time).** The paper hands control back as soon as the
-      robot is in X1 with :math:`\tau_D` passed, wherever it is on its way to B. With a B far
-      round the obstacle (below), that is long before B: behind a clutter obstacle, under a
-      constant bias of 0.5 at ``dt = 0.05``, the go-to-goal step was refused again a few steps
-      after each hand-back, and each new activation latched a B from where the last one had left
-      the robot: about 280 switches in 120 s, 2.08 m from the goal (alone: 0.50). :meth:`holds`
-      asks the supervisor to keep mode 2 while the robot is on its way to B (short of the line
-      through B perpendicular to A→B), for at most :meth:`hold_time`, the time the law needs
-      along the chord. That bound is what makes every activation end: one that cannot reach B
-      (the certificate's fallback acting, a turn-rate disturbance beyond
-      :math:`k_2\varepsilon\pi`) ends at that time, in X1, as the paper's does. With the
-      paper's B just beyond R, the hold adds the last stretch of the chord, from R to the line
-      through B (0.022 m at most on the paper scenario, the chord crossing R obliquely).
+    * **An activation lasts while its obstacle is in the way (and B is ahead, and in time).**
+      The paper hands control back as soon as the robot is in X1 with :math:`\tau_D` passed,
+      wherever it is on its way to B. With a B far round the obstacle (below), that is long
+      before B: behind a clutter obstacle, under a constant bias of 0.5 at ``dt = 0.05``, the
+      go-to-goal step was refused again a few steps after each hand-back, and each new
+      activation latched a B from where the last one had left the robot: about 280 switches in
+      120 s, 2.08 m from the goal (alone: 0.50). :meth:`holds` asks the supervisor to keep mode
+      2 while the straight way from the robot to the goal still passes within
+      :meth:`way_radius` of the latched centre (the radius that the way from a far B clears),
+      the robot is on its way to B (short of the line through B perpendicular to A→B), and for
+      at most :meth:`hold_time`, the time the law needs along the chord. That bound is what
+      makes every activation end: one that cannot reach B (the certificate's fallback acting, a
+      turn-rate disturbance beyond :math:`k_2\varepsilon\pi`) ends at that time, in X1, as the
+      paper's does. The first condition keeps the paper's release where the obstacle no longer
+      stands between the robot and the goal: holding to B regardless, at ``dt = 0.2`` under a
+      bias of 0.5 on the paper scenario, took robots next to the goal (in the zone the
+      certificate keeps from the disk) round to a B square round it again and again, and 25 of
+      the 576 band starts ended up to 0.70 m from the goal (alone: 0.50).
     * **An activation beyond R makes progress.** An activation point already beyond
       :math:`R + m` (predictive triggering at a large ``dt``, disturbances) gets B beyond A, and
       at least as far from c as the point of the circle about the goal from which the straight
@@ -382,16 +387,34 @@ class ObstacleAvoider(AnalyticPolicy):
         far = distance > paper
         if not ops.any(far):
             return target
-        reach = paper
-        extra = self.clearing_margin if clearing_margin is None else clearing_margin
-        if extra:
-            # The way to clear is wider; when the goal lies within it, no straight way clears it,
-            # and the widest berth is a way that comes no closer to c than the goal (just inside
-            # that limit, where asin stays well conditioned). A goal within R + m keeps the paper's B.
-            goal_distance = ops.hypot(c_x - goal[0], c_y - goal[1])
-            reach = ops.maximum(paper, ops.minimum(paper + extra, _TANGENT * goal_distance))
+        reach = self.way_radius(goal, center, rho, big_r, clearing_margin)
         clear = clearing_distance(a, goal, center, reach, min_angle=self.min_angle)
         return ops.where(far, ops.maximum(target, clear), target)
+
+    def way_radius(
+        self, goal: Point, center: Point, rho: Any, big_r: Any, clearing_margin: float | None = None
+    ) -> Any:
+        """The radius about c that the straight way to the goal from a far B clears [m]
+        (elementwise, :meth:`latch_distance`): :math:`R + m`, plus the clearing margin, at most
+        :data:`_TANGENT` of the goal's distance from c (but not below :math:`R + m`).
+
+        :param goal: the goal g [m].
+        :param center: the obstacle centre c [m].
+        :param rho: ρ [m].
+        :param big_r: R [m].
+        :param clearing_margin: the margin to use [m] (default: :attr:`clearing_margin`).
+        """
+        (c_x, c_y) = center
+        ops = ops_for(c_x, c_y, rho, big_r)
+        paper = big_r + self.margin * (big_r - rho)
+        extra = self.clearing_margin if clearing_margin is None else clearing_margin
+        if not extra:
+            return paper
+        # The way to clear is wider; when the goal lies within it, no straight way clears it, and
+        # the widest berth is a way that comes no closer to c than the goal (just inside that
+        # limit, where asin stays well conditioned). A goal within R + m keeps the paper's B.
+        goal_distance = ops.hypot(c_x - goal[0], c_y - goal[1])
+        return ops.maximum(paper, ops.minimum(paper + extra, _TANGENT * goal_distance))
 
     def dwell_time(self, scenario: Any) -> float:
         r"""The dwell time :math:`\tau_D` that Theorem 2 asks of this controller (erratum 3).
@@ -456,28 +479,47 @@ class ObstacleAvoider(AnalyticPolicy):
         speed = np.maximum(np.hypot(a_x - c_x, a_y - c_y), _TINY) * math.cos(self.epsilon * math.pi)
         return self._turn_time() + np.hypot(b_x - a_x, b_y - a_y) / speed
 
-    def holds_batch(self, states: np.ndarray, latch: np.ndarray, elapsed: np.ndarray) -> np.ndarray:
-        """:meth:`holds` for a batch: robots at ``states`` ``(n, 3)`` with latch rows ``(n, 7)``,
-        ``elapsed`` [s] since their activations began; a bool array."""
+    def holds_batch(
+        self, states: np.ndarray, latch: np.ndarray, layouts: Any, elapsed: np.ndarray
+    ) -> np.ndarray:
+        """:meth:`holds` for a batch: robots at ``states`` ``(n, 3)`` with latch rows ``(n, 7)``
+        in ``layouts`` (their :class:`~multigoal_env.scenario.LayoutBatch`, as the avoider sees
+        them), ``elapsed`` [s] since their activations began; a bool array."""
         c_x, c_y, a_x, a_y, b_x, b_y, active = latch.T
         x, y = states[:, 0], states[:, 1]
         en_route = (b_x - x) * (b_x - a_x) + (b_y - y) * (b_y - a_y) > 0.0
-        return en_route & (active > 0.0) & (elapsed < self.hold_time(latch))
+        held = en_route & (active > 0.0) & (elapsed < self.hold_time(latch))
+        if not held.any():
+            return held
+        # The latched obstacle: its slot is the one at the latched centre.
+        centers = layouts.centers
+        offset = np.hypot(centers[..., 0] - c_x[:, None], centers[..., 1] - c_y[:, None])
+        offset = np.where(layouts.safety_distances > 0.0, offset, np.inf)
+        slot = np.argmin(offset, axis=-1)
+        rows = np.arange(len(x))
+        rho, big_r = layouts.safety_distances[rows, slot], layouts.release_distances[rows, slot]
+        goal = (layouts.goals[:, 0], layouts.goals[:, 1])
+        radius = self.way_radius(goal, (c_x, c_y), rho, big_r)
+        in_the_way = _segment_distance((x, y), goal, (c_x, c_y)) < radius
+        return held & in_the_way
 
-    def holds(self, state: Any, elapsed: float) -> bool:
+    def holds(self, state: Any, scenario: Any, elapsed: float) -> bool:
         """Whether the activation still needs mode 2 ``elapsed`` seconds after it began, whatever
-        the release set says: while the robot is on its way to the latched B (short of the line
-        through B perpendicular to A→B), for at most :meth:`hold_time`. The supervisor wrappers
-        hand control back only once this is False, :math:`\\tau_D` has passed and the robot is
-        in X1 (see the class notes). False without a latch.
+        the release set says: while the latched obstacle's release disk still stands in the
+        straight way from the robot to the goal, and the robot is on its way to the latched B
+        (short of the line through B perpendicular to A→B), for at most :meth:`hold_time`. The
+        supervisor wrappers hand control back only once this is False, :math:`\\tau_D` has passed
+        and the robot is in X1 (see the class notes). False without a latch.
 
         :param state: the current state ``(x, y, θ)``.
+        :param scenario: the scenario, as for :meth:`act`.
         :param elapsed: the time since the activation began [s].
         """
         if self._latch is None or len(self._latch) != 1:
             return False
         position = np.array([[float(state[0]), float(state[1]), 0.0]])
-        return bool(self.holds_batch(position, self._latch, np.array([float(elapsed)]))[0])
+        held = self.holds_batch(position, self._latch, _one_layout(scenario), np.array([float(elapsed)]))
+        return bool(held[0])
 
     # ------------------------------------------------------------------------------------------
     # The latch

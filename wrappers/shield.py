@@ -97,7 +97,7 @@ class SafeController(Protocol):
     ``dwell_time`` is the :math:`\\tau_D` that the controller needs on the scenario.
     :class:`agents.ObstacleAvoider` is the paper's.
 
-    Optionally, ``holds(state, elapsed)``: whether the activation still needs mode 2 ``elapsed``
+    Optionally, ``holds(state, scenario, elapsed)``: whether the activation still needs mode 2 ``elapsed``
     seconds after it began; the wrapper hands control back only once it is False (it must turn
     False within a bounded time, or mode 2 never ends). Without it, the release is eq. (9)'s.
     """
@@ -115,7 +115,7 @@ class BatchSafeController(SafeController, Protocol):
 
     ``latch_batch(states, layouts, trigger_states)`` returns one latch row per robot,
     ``act_batch(states, latch, layouts)`` the inputs ``(v, ω)`` as arrays, ``dwell_times(layouts)`` one
-    :math:`\\tau_D` per layout; optionally ``holds_batch(states, latch, elapsed)``: ``holds`` per
+    :math:`\\tau_D` per layout; optionally ``holds_batch(states, latch, layouts, elapsed)``: ``holds`` per
     robot, a bool array.
     """
 
@@ -310,10 +310,11 @@ class SinglePlant:
         its activation (asked only at a release)."""
         if not release:
             return False
-        held = self.holds(self.base.state, elapsed)
+        held = self.holds(self.base.state, self.safe_scenario, elapsed)
         if not isinstance(held, (bool, np.bool_)):
             raise TypeError(
-                f"Expected `safe_controller.holds(state, elapsed)` to return a bool, actually: {held!r}"
+                "Expected `safe_controller.holds(state, scenario, elapsed)` to return a bool, "
+                f"actually: {held!r}"
             )
         return not held
 
@@ -475,10 +476,11 @@ class BatchPlant:
         rows = np.flatnonzero(release)
         if not len(rows) or self.latch_rows is None:
             return release
-        held = self.holds(self.base.states[rows], self.latch_rows[rows], elapsed[rows])
+        layouts = _subset(self.safe_layouts, rows)
+        held = self.holds(self.base.states[rows], self.latch_rows[rows], layouts, elapsed[rows])
         if not (isinstance(held, np.ndarray) and held.dtype == np.bool_ and held.shape == rows.shape):
             raise TypeError(
-                "Expected `safe_controller.holds_batch(states, latch, elapsed)` to return a bool "
+                "Expected `safe_controller.holds_batch(states, latch, layouts, elapsed)` to return a bool "
                 f"array of shape {rows.shape}, actually: {held!r}"
             )
         if not held.any():

@@ -31,8 +31,9 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
     replaces it. The supervisor sees the plant through its outputs: mode 2 starts as soon as the
     state leaves X2 (clearance to some obstacle ``<= 0``), and control goes back once the dwell time
     has passed and the state is in X1 (every release distance reached), and the safe controller no
-    longer *holds* (the optional ``holds(state, elapsed)``: the default avoider holds on its way to
-    B, for a bounded time; :meth:`agents.ObstacleAvoider.holds`).
+    longer *holds* (the optional ``holds(state, scenario, elapsed)``: the default avoider holds
+    while its obstacle stands in the way to the goal and it is on its way to B, for a bounded
+    time; :meth:`agents.ObstacleAvoider.holds`).
 
     ``trigger="reactive"`` is the paper's rule, checked on the current state at every step; a
     robot can then cross the safety distance within a step, by up to ``max_speed · dt``.
@@ -47,7 +48,7 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
     :param env: a ``MultigoalUnicycleEnv``, possibly wrapped (``gymnasium.make`` output).
     :param safe_controller: the mode-2 controller, a :class:`wrappers.shield.SafeController`
         (``reset(state, scenario, trigger_state=...)``, ``act(state, scenario) -> (v, ω)``,
-        ``dwell_time(scenario)``; optionally ``holds(state, elapsed)``), checked at construction
+        ``dwell_time(scenario)``; optionally ``holds(state, scenario, elapsed)``), checked at construction
         (``TypeError`` naming what is missing);
         an :class:`agents.ObstacleAvoider` by default (under the predictive trigger with
         ``speed_margin`` the declared speed bound and ``clearing_margin`` the certificate's:

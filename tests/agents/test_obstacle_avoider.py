@@ -452,53 +452,66 @@ def test_the_hold_time_is_the_turn_time_and_the_chord_at_the_activation_speed():
     assert expected > 2.0 * avoider.dwell_time(PAPER)  # the hold outlasts tau_D here
 
 
-def test_the_avoider_holds_on_the_way_to_b_and_for_at_most_its_hold_time():
+def test_the_avoider_holds_while_its_obstacle_is_in_the_way_on_the_way_to_b_and_in_time():
     avoider = ObstacleAvoider()
-    assert not avoider.holds((0.5, 1.2, 0.0), 0.0)  # no latch: nothing to hold
-    a = np.array([0.5, 1.2])
-    avoider.reset((*a, 0.0), PAPER)
-    b = np.asarray(avoider.target)
+    assert not avoider.holds((0.5, 1.2, 0.0), PAPER, 0.0)  # no latch: nothing to hold
+    a, b = (0.5, 1.2), (1.3, 0.2)  # latched by hand: A behind the obstacle, B beyond it
+    avoider._latch = np.array([[0.5, 0.5, *a, *b, 1.0]])
     limit = float(avoider.hold_time(avoider._latch)[0])
-    along = (b - a) / np.linalg.norm(b - a)
-    for s, elapsed, held in [
-        (0.0, 0.0, True),  # at A
-        (0.5, limit - 1e-9, True),  # half way, just within the time
-        (0.5, limit, False),  # half way, the time is up
-        (0.999, 0.1, True),  # a hair short of B
-        (1.001, 0.1, False),  # past the line through B perpendicular to A→B
+    for p, elapsed, held, why in [
+        (a, 0.0, True, "at A: the disk in the way, short of B, in time"),
+        (a, limit - 1e-9, True, "just within the time"),
+        (a, limit, False, "the time is up"),
+        ((1.6, 0.0), 0.0, False, "past the line through B perpendicular to A→B, the disk in the way"),
+        ((-0.3, 0.6), 0.0, False, "short of B, in time, but the way to the goal clears R + m"),
+        ((0.54, 1.05), 0.0, True, "short of B, in time, the way to the goal through the disk"),
     ]:
-        p = a + s * (b - a)
-        assert avoider.holds((*p, 1.0), elapsed) is held, (s, elapsed)
-    # off the chord: past the perpendicular line through B is past, wherever across it
-    side = np.array([-along[1], along[0]])
-    assert not avoider.holds((*(b + 0.01 * along + 0.3 * side), 0.0), 0.0)
-    assert avoider.holds((*(b - 0.01 * along + 0.3 * side), 0.0), 0.0)
+        assert avoider.holds((*p, 1.0), PAPER, elapsed) is held, why
+    # the way clears R + m exactly where the segment to the goal keeps 0.555 from c
+    assert avoider.way_radius((0.0, 0.0), (0.5, 0.5), 0.5, 0.55) == pytest.approx(0.555)
+
+
+def test_under_a_clearing_margin_the_way_must_clear_the_wider_radius_capped_by_the_goal():
+    avoider = ObstacleAvoider(clearing_margin=0.1)
+    assert avoider.way_radius((0.0, 0.0), (0.5, 0.5), 0.5, 0.55) == pytest.approx(0.655)
+    # a goal within the wider radius caps it just inside the goal's distance from c
+    capped = avoider.way_radius((0.0, 0.0), (0.5, 0.5), 0.5, 0.6)
+    assert capped == pytest.approx(0.999 * math.hypot(0.5, 0.5))
+    # the way from (-0.2, 0.6) to the goal keeps 0.633 from c: clear of R + m = 0.555, not of 0.655
+    plain = ObstacleAvoider()
+    for each in (avoider, plain):
+        each._latch = np.array([[0.5, 0.5, 0.5, 1.2, 1.3, 0.2, 1.0]])
+    assert avoider.holds((-0.2, 0.6, 0.0), PAPER, 0.0)
+    assert not plain.holds((-0.2, 0.6, 0.0), PAPER, 0.0)
 
 
 @given(seed=st.integers(0, 2**16))
 def test_holds_batch_is_holds_robot_by_robot(seed):
+    from multigoal_env.scenario import LayoutBatch
+
     rng = np.random.default_rng(seed)
     avoider = ObstacleAvoider()
     n = 6
     starts = rng.uniform(-0.2, 1.2, (n, 2))
     states = np.column_stack([rng.uniform(-0.2, 1.2, (n, 2)), rng.uniform(-3, 3, n)])
     elapsed = rng.uniform(0.0, 3.0, n)
+    one, layouts = LayoutBatch.from_scenarios([PAPER]), LayoutBatch.from_scenarios([PAPER] * n)
     rows = []
     for i in range(n):
         avoider.reset((*starts[i], 0.0), PAPER)
         rows.append(avoider._latch[0])
-        assert avoider.holds(states[i], elapsed[i]) == bool(
-            avoider.holds_batch(states[i : i + 1], avoider._latch, elapsed[i : i + 1])[0]
+        assert avoider.holds(states[i], PAPER, elapsed[i]) == bool(
+            avoider.holds_batch(states[i : i + 1], avoider._latch, one, elapsed[i : i + 1])[0]
         )
     latch = np.array(rows)
-    batch = avoider.holds_batch(states, latch, elapsed)
+    batch = avoider.holds_batch(states, latch, layouts, elapsed)
     assert batch.dtype == np.bool_
     for i in range(n):
         avoider._latch = latch[i : i + 1]
-        assert batch[i] == avoider.holds(states[i], elapsed[i])
+        assert batch[i] == avoider.holds(states[i], PAPER, elapsed[i])
 
 
 def test_an_inactive_latch_never_holds():
     avoider = ObstacleAvoider()
     avoider.reset((0.0, 0.0, 0.0), Scenario(obstacles=()))
-    assert not avoider.holds((0.3, 0.3, 0.0), 0.0)
+    assert not avoider.holds((0.3, 0.3, 0.0), Scenario(obstacles=()), 0.0)

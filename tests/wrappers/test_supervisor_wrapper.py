@@ -290,11 +290,11 @@ class HoldFor(ObstacleAvoider):
         self.hold = hold
         self.asked = []
 
-    def holds(self, state, elapsed):
+    def holds(self, state, scenario, elapsed):
         self.asked.append(elapsed)
         return elapsed < self.hold - 1e-9
 
-    def holds_batch(self, states, latch, elapsed):
+    def holds_batch(self, states, latch, layouts, elapsed):
         self.asked.extend(elapsed.tolist())
         return elapsed < self.hold - 1e-9
 
@@ -349,10 +349,10 @@ class Holding(ObstacleAvoider):
         super().__init__()
         self.single, self.batch = single, batch
 
-    def holds(self, state, elapsed):
+    def holds(self, state, scenario, elapsed):
         return self.single
 
-    def holds_batch(self, states, latch, elapsed):
+    def holds_batch(self, states, latch, layouts, elapsed):
         return self.batch(len(states))
 
 
@@ -362,10 +362,14 @@ class Holding(ObstacleAvoider):
         (
             float("nan"),
             None,
-            "Expected `safe_controller.holds(state, elapsed)` to return a bool, actually: nan",
+            "Expected `safe_controller.holds(state, scenario, elapsed)` to return a bool, actually: nan",
         ),
         (np.array([True]), None, "to return a bool, actually: array([ True])"),
-        (None, lambda n: True, "holds_batch(states, latch, elapsed)` to return a bool array of shape (1,)"),
+        (
+            None,
+            lambda n: True,
+            "holds_batch(states, latch, layouts, elapsed)` to return a bool array of shape (1,)",
+        ),
         (None, lambda n: np.ones(n + 1, dtype=bool), "of shape (1,), actually: array([ True,  True])"),
         (None, lambda n: np.full(n, np.nan), "of shape (1,), actually: array([nan])"),
     ],
