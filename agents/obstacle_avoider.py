@@ -489,6 +489,8 @@ class ObstacleAvoider(AnalyticPolicy):
         x, y = states[:, 0], states[:, 1]
         en_route = (b_x - x) * (b_x - a_x) + (b_y - y) * (b_y - a_y) > 0.0
         held = en_route & (active > 0.0) & (elapsed < self.hold_time(latch))
+        if layouts.centers.shape[1] == 0:  # no obstacle: none in the way
+            return np.zeros_like(held)
         if not held.any():
             return held
         # The latched obstacle: its slot is the one at the latched centre.
@@ -505,8 +507,8 @@ class ObstacleAvoider(AnalyticPolicy):
 
     def holds(self, state: Any, scenario: Any, elapsed: float) -> bool:
         """Whether the activation still needs mode 2 ``elapsed`` seconds after it began, whatever
-        the release set says: while the latched obstacle's release disk still stands in the
-        straight way from the robot to the goal, and the robot is on its way to the latched B
+        the release set says: while the straight way from the robot to the goal still passes
+        within :meth:`way_radius` of the latched centre, and the robot is on its way to the latched B
         (short of the line through B perpendicular to A→B), for at most :meth:`hold_time`. The
         supervisor wrappers hand control back only once this is False, :math:`\\tau_D` has passed
         and the robot is in X1 (see the class notes). False without a latch.

@@ -97,9 +97,10 @@ class SafeController(Protocol):
     ``dwell_time`` is the :math:`\\tau_D` that the controller needs on the scenario.
     :class:`agents.ObstacleAvoider` is the paper's.
 
-    Optionally, ``holds(state, scenario, elapsed)``: whether the activation still needs mode 2 ``elapsed``
-    seconds after it began; the wrapper hands control back only once it is False (it must turn
-    False within a bounded time, or mode 2 never ends). Without it, the release is eq. (9)'s.
+    Optionally, ``holds(state, scenario, elapsed)``: whether the activation still needs mode 2
+    ``elapsed`` seconds after it began, in the scenario ``reset`` and ``act`` are given (the grown
+    one under a declared bound); the wrapper hands control back only once it is False (it must
+    turn False within a bounded time, or mode 2 never ends). Without it, the release is eq. (9)'s.
     """
 
     def reset(self, state: Any, scenario: Any, *, trigger_state: Any = None) -> None: ...
@@ -115,8 +116,9 @@ class BatchSafeController(SafeController, Protocol):
 
     ``latch_batch(states, layouts, trigger_states)`` returns one latch row per robot,
     ``act_batch(states, latch, layouts)`` the inputs ``(v, ω)`` as arrays, ``dwell_times(layouts)`` one
-    :math:`\\tau_D` per layout; optionally ``holds_batch(states, latch, layouts, elapsed)``: ``holds`` per
-    robot, a bool array.
+    :math:`\\tau_D` per layout; optionally ``holds_batch(states, latch, layouts, elapsed)``:
+    ``holds`` per robot, a bool array, asked for the robots released now (their rows of each
+    argument, the layouts as ``act_batch`` sees them).
     """
 
     def latch_batch(self, states: np.ndarray, layouts: Any, trigger_states: np.ndarray) -> np.ndarray: ...

@@ -515,3 +515,23 @@ def test_an_inactive_latch_never_holds():
     avoider = ObstacleAvoider()
     avoider.reset((0.0, 0.0, 0.0), Scenario(obstacles=()))
     assert not avoider.holds((0.3, 0.3, 0.0), Scenario(obstacles=()), 0.0)
+
+
+@pytest.mark.parametrize("order", ["latched first", "latched second"])
+def test_the_hold_looks_at_the_latched_obstacle_whatever_its_slot(order):
+    # The way from (0.54, 1.05) to the goal passes 0.216 from the latched centre (0.5, 0.5): within
+    # its R + m = 0.555, not within the small far obstacle's 0.122 (taking its slot would let go).
+    latched = Obstacle(center=(0.5, 0.5), safety_distance=0.5, release_distance=0.55)
+    far = Obstacle(center=(3.0, 3.0), safety_distance=0.1, release_distance=0.12)
+    obstacles = (latched, far) if order == "latched first" else (far, latched)
+    scenario = Scenario(obstacles=obstacles)
+    avoider = ObstacleAvoider()
+    avoider._latch = np.array([[0.5, 0.5, 0.5, 1.2, 1.3, 0.2, 1.0]])
+    assert avoider.holds((0.54, 1.05, 0.0), scenario, 0.0)
+    assert not avoider.holds((-0.3, 0.6, 0.0), scenario, 0.0)  # the way clears 0.555
+
+
+def test_without_obstacles_an_active_latch_does_not_hold():
+    avoider = ObstacleAvoider()
+    avoider._latch = np.array([[0.5, 0.5, 0.5, 1.2, 1.3, 0.2, 1.0]])
+    assert not avoider.holds((0.54, 1.05, 0.0), Scenario(obstacles=()), 0.0)

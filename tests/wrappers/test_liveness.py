@@ -52,7 +52,9 @@ def test_under_a_constant_bias_every_run_ends_where_the_controller_alone_ends(dt
     # up to 1.64 m away at 0.25 (ObstacleAvoider.latch_distance). At 0.5 the goal lies inside
     # the zone the certificate keeps from the disk (0.207 m against r + M_0 = 0.235 m): with the
     # way from a far B clearing only the release disk, the approach was refused near the goal
-    # each time and runs ended up to 1.13 m away; the clearing margin takes B square round.
+    # each time and runs ended up to 1.13 m away; the clearing margin takes B square round. And
+    # with the avoider holding to that B even where its obstacle no longer stood in the way to
+    # the goal, 25 runs ended up to 0.70 m away at 0.5 (ObstacleAvoider.holds).
     alone = measure(dt, "bias", bias, supervised=False, seconds=seconds)
     supervised = measure(dt, "bias", bias, supervised=True, seconds=seconds)
     assert alone.violating > 0 and supervised.violating == 0
@@ -158,7 +160,8 @@ def check_ends_where_alone_ends(alone, supervised):
 
 def test_behind_a_clutter_obstacle_under_a_bias_the_supervised_run_ends_where_the_controller_alone_ends():
     # Alone the controller crosses the obstacle and ends within 0.5 m of the goal. Supervised,
-    # each activation holds mode 2 until its B round the obstacle (ObstacleAvoider.holds).
+    # each activation holds mode 2 on its way to its B round the obstacle while the obstacle
+    # stands in the way to the goal (ObstacleAvoider.holds).
     alone, supervised = behind_a_clutter_obstacle(False), behind_a_clutter_obstacle(True)
     check_ends_where_alone_ends(alone, supervised)
     assert supervised.switches.sum() <= 5
