@@ -256,9 +256,10 @@ class ObstacleAvoider(AnalyticPolicy):
       the robot is on its way to B (short of the line through B perpendicular to A→B), and for
       at most :meth:`hold_time`, the time the law needs along the chord. That bound is what
       makes every activation end: one that cannot reach B (the certificate's fallback acting, a
-      turn-rate disturbance beyond :math:`k_2\varepsilon\pi`) ends at that time, in X1, as the
-      paper's does. The first condition keeps the paper's release where the obstacle no longer
-      stands between the robot and the goal: holding to B regardless, at ``dt = 0.2`` under a
+      turn-rate disturbance beyond :math:`k_2\varepsilon\pi`) holds no longer than that, and
+      ends at the first release after it (in X1, with :math:`\tau_D` passed), as the paper's
+      does. The first condition keeps the paper's release where the obstacle no longer stands
+      between the robot and the goal: holding to B regardless, at ``dt = 0.2`` under a
       bias of 0.5 on the paper scenario, took robots next to the goal (in the zone the
       certificate keeps from the disk) round to a B square round it again and again, and 25 of
       the 576 band starts ended up to 0.70 m from the goal (alone: 0.50).
@@ -455,12 +456,12 @@ class ObstacleAvoider(AnalyticPolicy):
     # ------------------------------------------------------------------------------------------
     # How long an activation holds
 
-    def hold_time(self, latch: np.ndarray) -> np.ndarray:
+    def hold_time(self, latch: np.ndarray, rho: Any) -> np.ndarray:
         r"""The longest an activation holds mode 2 on its way to B [s], per latch row:
 
         .. math::
 
-            T_B = T'_{\max} + \frac{|B - A|}{|A - c| \cos(\varepsilon\pi)},
+            T_B = T'_{\max} + \frac{|B - A|}{\max(|A - c|, ρ/2) \cos(\varepsilon\pi)},
 
         the time the law needs along the chord A→B: the heading settles within
         :math:`\varepsilon\pi` of B's direction within :math:`T'_{\max}`, then the distance to B
@@ -473,11 +474,22 @@ class ObstacleAvoider(AnalyticPolicy):
         robot. Its role is to end the hold of :meth:`holds` in bounded time; an activation that
         outlasts it ends as the paper's does, in X1 after :math:`\tau_D`.
 
+        A certified activation point lies outside the safety disk, :math:`|A - c| \ge ρ`; under a
+        declared bound the avoider sees ρ grown by :math:`g` (within a quarter of the narrowest gap
+        and half the goal's room), and A lies outside half of that disk wherever :math:`g \le ρ`.
+        One deeper (the reactive trigger, a disturbance beyond
+        the declared bound) is taken at :math:`ρ/2`: with :math:`|A - c|` itself the estimate
+        grows without bound as A nears c (some 860 s from 1 mm off c on the paper scenario), and the
+        hold would outlast any episode; from :math:`ρ/2` it stays within twice the time from the
+        safety circle, and a robot slower than that is handed back as the paper's would be.
+
         :param latch: latch rows ``(c, A, B, active)``, ``(n, 7)``.
+        :param rho: the latched obstacle's safety distance ρ [m] as the avoider sees it, per row
+            (or one for all).
         """
         c_x, c_y, a_x, a_y, b_x, b_y, _ = latch.T
-        speed = np.maximum(np.hypot(a_x - c_x, a_y - c_y), _TINY) * math.cos(self.epsilon * math.pi)
-        return self._turn_time() + np.hypot(b_x - a_x, b_y - a_y) / speed
+        reach = np.maximum(np.hypot(a_x - c_x, a_y - c_y), np.maximum(0.5 * rho, _TINY))
+        return self._turn_time() + np.hypot(b_x - a_x, b_y - a_y) / (reach * math.cos(self.epsilon * math.pi))
 
     def holds_batch(
         self, states: np.ndarray, latch: np.ndarray, layouts: Any, elapsed: np.ndarray
@@ -487,8 +499,8 @@ class ObstacleAvoider(AnalyticPolicy):
         them), ``elapsed`` [s] since their activations began; a bool array."""
         c_x, c_y, a_x, a_y, b_x, b_y, active = latch.T
         x, y = states[:, 0], states[:, 1]
-        en_route = (b_x - x) * (b_x - a_x) + (b_y - y) * (b_y - a_y) > 0.0
-        held = en_route & (active > 0.0) & (elapsed < self.hold_time(latch))
+        held = (b_x - x) * (b_x - a_x) + (b_y - y) * (b_y - a_y) > 0.0  # en route to B
+        held &= active > 0.0
         if layouts.centers.shape[1] == 0:  # no obstacle: none in the way
             return np.zeros_like(held)
         if not held.any():
@@ -500,6 +512,7 @@ class ObstacleAvoider(AnalyticPolicy):
         slot = np.argmin(offset, axis=-1)
         rows = np.arange(len(x))
         rho, big_r = layouts.safety_distances[rows, slot], layouts.release_distances[rows, slot]
+        held &= elapsed < self.hold_time(latch, rho)
         goal = (layouts.goals[:, 0], layouts.goals[:, 1])
         radius = self.way_radius(goal, (c_x, c_y), rho, big_r)
         in_the_way = _segment_distance((x, y), goal, (c_x, c_y)) < radius

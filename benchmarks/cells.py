@@ -49,7 +49,8 @@ POLICIES: dict[str, str] = {
     "adversarial": "full speed at the nearest obstacle",
 }
 SHIELDS = ("none", "reactive", "predictive", "robust", "cbf")
-"""``none``: the policy alone; the paper's supervisor as ``reactive`` (its rule, unchecked),
+"""``none``: the policy alone; the paper's supervisor as ``reactive`` (its trigger, eq. (9),
+unchecked, with the same avoider as the others, hold included),
 ``predictive`` (every applied step certified against the nominal model, ``disturbance_bound=0``)
 and ``robust`` (certified against the environment's declared disturbance bound, the default
 ``disturbance_bound="env"``); ``cbf``: the control-barrier-function filter with

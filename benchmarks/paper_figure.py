@@ -107,7 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
         choices=TRIGGERS,
         default="predictive",
         help="the supervisor's trigger: predictive (also switch when the nominal action would leave X2 "
-        "within the step) or reactive (the paper's rule, on the current state only)",
+        "within the step) or reactive (the paper's trigger, on the current state only)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser

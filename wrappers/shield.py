@@ -80,7 +80,7 @@ existence argument; ``info["certified"]`` tells whether the one found passes).""
 
 TRIGGERS = ("predictive", "reactive")
 """``"predictive"``: also switch when the nominal action would leave X2 within the step;
-``"reactive"``: the paper's rule, on the current state only."""
+``"reactive"``: the paper's trigger, eq. (9), on the current state only (the same safe controller)."""
 
 INFO_KEYS = ("supervisor_mode", "overridden", "switches", "switch_count", "dwell_time")
 """What a supervisor wrapper adds to ``info`` on every reset and step."""
@@ -118,7 +118,9 @@ class BatchSafeController(SafeController, Protocol):
     ``act_batch(states, latch, layouts)`` the inputs ``(v, ω)`` as arrays, ``dwell_times(layouts)`` one
     :math:`\\tau_D` per layout; optionally ``holds_batch(states, latch, layouts, elapsed)``:
     ``holds`` per robot, a bool array, asked for the robots released now (their rows of each
-    argument, the layouts as ``act_batch`` sees them).
+    argument, the layouts as ``act_batch`` sees them). A controller has both ``holds`` and
+    ``holds_batch`` or neither (``TypeError`` otherwise, in either wrapper): with one alone it
+    would hold in one wrapper and not in the other.
     """
 
     def latch_batch(self, states: np.ndarray, layouts: Any, trigger_states: np.ndarray) -> np.ndarray: ...
@@ -143,10 +145,14 @@ def check_safe_controller(controller: Any, *, batched: bool) -> Any:
     """
     required = _BATCH_METHODS if batched else _SINGLE_METHODS
     missing = [name for name in required if not callable(getattr(controller, name, None))]
-    if batched and callable(getattr(controller, "holds", None)):
+    holds, holds_batch = (callable(getattr(controller, name, None)) for name in ("holds", "holds_batch"))
+    if batched and holds:
         required = (*required, "holds_batch")  # else it would hold for one robot and not in a batch
-        if not callable(getattr(controller, "holds_batch", None)):
+        if not holds_batch:
             missing.append("holds_batch")
+    if holds_batch and not holds:
+        required = (*required, "holds")  # else it would hold in a batch and not for one robot
+        missing.append("holds")
     if missing:
         protocol = "BatchSafeController" if batched else "SafeController"
         raise TypeError(

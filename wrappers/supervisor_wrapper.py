@@ -35,7 +35,8 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
     while its obstacle stands in the way to the goal and it is on its way to B, for a bounded
     time; :meth:`agents.ObstacleAvoider.holds`).
 
-    ``trigger="reactive"`` is the paper's rule, checked on the current state at every step; a
+    ``trigger="reactive"`` is the paper's trigger, eq. (9), checked on the current state at every
+    step, with the same safe controller (its departures from the paper, the hold included); a
     robot can then cross the safety distance within a step, by up to ``max_speed · dt``.
     ``trigger="predictive"`` (the default) also switches when the nominal action would leave X2 by
     the end of the step (exact zero-order-hold prediction, without disturbance), so that the

@@ -448,8 +448,28 @@ def test_the_hold_time_is_the_turn_time_and_the_chord_at_the_activation_speed():
     avoider.reset((*a, 0.0), PAPER)
     b = avoider.target
     expected = math.log(24.0) / 5.0 + math.dist(a, b) / (0.7 * math.cos(math.pi / 24.0))
-    assert avoider.hold_time(avoider._latch)[0] == pytest.approx(expected, rel=1e-12)
+    assert avoider.hold_time(avoider._latch, 0.5)[0] == pytest.approx(expected, rel=1e-12)
     assert expected > 2.0 * avoider.dwell_time(PAPER)  # the hold outlasts tau_D here
+
+
+@pytest.mark.parametrize("offset", [0.2, 1e-3, 1e-9, 0.0])
+def test_an_activation_point_deep_in_the_safety_disk_is_held_as_if_at_half_of_it(offset):
+    # A reactive trigger or a disturbance beyond the bound can latch A deep inside rho, even at c:
+    # with |A - c| itself the hold would last some 860 s from 1 mm off c (and 8.6e11 s from c).
+    avoider = ObstacleAvoider()
+    a, b = (0.5 + offset, 0.5), (1.3, 0.2)
+    latch = np.array([[0.5, 0.5, *a, *b, 1.0]])
+    expected = math.log(24.0) / 5.0 + math.dist(a, b) / (0.25 * math.cos(math.pi / 24.0))
+    assert avoider.hold_time(latch, 0.5)[0] == pytest.approx(expected, rel=1e-12)
+    assert expected < 5.0
+    # beyond half of rho, |A - c| itself
+    shallow = np.array([[0.5, 0.5, 0.8, 0.5, *b, 1.0]])
+    assert avoider.hold_time(shallow, 0.5)[0] == pytest.approx(
+        math.log(24.0) / 5.0 + math.dist((0.8, 0.5), b) / (0.3 * math.cos(math.pi / 24.0)), rel=1e-12
+    )
+    avoider._latch = latch
+    assert avoider.holds((*a, 0.0), PAPER, expected - 1e-6)
+    assert not avoider.holds((*a, 0.0), PAPER, expected)
 
 
 def test_the_avoider_holds_while_its_obstacle_is_in_the_way_on_the_way_to_b_and_in_time():
@@ -457,7 +477,7 @@ def test_the_avoider_holds_while_its_obstacle_is_in_the_way_on_the_way_to_b_and_
     assert not avoider.holds((0.5, 1.2, 0.0), PAPER, 0.0)  # no latch: nothing to hold
     a, b = (0.5, 1.2), (1.3, 0.2)  # latched by hand: A behind the obstacle, B beyond it
     avoider._latch = np.array([[0.5, 0.5, *a, *b, 1.0]])
-    limit = float(avoider.hold_time(avoider._latch)[0])
+    limit = float(avoider.hold_time(avoider._latch, 0.5)[0])
     for p, elapsed, held, why in [
         (a, 0.0, True, "at A: the disk in the way, short of B, in time"),
         (a, limit - 1e-9, True, "just within the time"),
@@ -485,30 +505,69 @@ def test_under_a_clearing_margin_the_way_must_clear_the_wider_radius_capped_by_t
     assert not plain.holds((-0.2, 0.6, 0.0), PAPER, 0.0)
 
 
-@given(seed=st.integers(0, 2**16))
-def test_holds_batch_is_holds_robot_by_robot(seed):
-    from multigoal_env.scenario import LayoutBatch
+def _holds_by_hand(avoider, state, latch_row, scenario, elapsed):
+    """The hold's three conditions for one robot, written out from the docstring."""
+    c, a, b = latch_row[0:2], latch_row[2:4], latch_row[4:6]
+    p, goal = np.asarray(state[:2], dtype=float), np.asarray(scenario.goal, dtype=float)
+    obstacle = min(scenario.obstacles, key=lambda o: math.dist(o.center, c))
+    en_route = float(np.dot(b - p, b - a)) > 0.0
+    speed = max(math.dist(a, c), 0.5 * obstacle.safety_distance) * math.cos(avoider.epsilon * math.pi)
+    in_time = elapsed < math.log(1.0 / avoider.epsilon) / avoider.k2 + math.dist(a, b) / speed
+    u = goal - p
+    t = min(max(float(np.dot(c - p, u)) / max(float(np.dot(u, u)), 1e-12), 0.0), 1.0)
+    radius = avoider.way_radius(tuple(goal), tuple(c), obstacle.safety_distance, obstacle.release_distance)
+    return bool(en_route and in_time and math.dist(p + t * u, c) < radius)
+
+
+def _hold_draw(seed):
+    """Activations in the band of obstacles of the paper scenario and a clutter layout, and
+    robots about them: the hold's answers in a batch and by hand."""
+    from multigoal_env.scenario import ClutterGenerator, LayoutBatch
 
     rng = np.random.default_rng(seed)
     avoider = ObstacleAvoider()
-    n = 6
-    starts = rng.uniform(-0.2, 1.2, (n, 2))
-    states = np.column_stack([rng.uniform(-0.2, 1.2, (n, 2)), rng.uniform(-3, 3, n)])
-    elapsed = rng.uniform(0.0, 3.0, n)
-    one, layouts = LayoutBatch.from_scenarios([PAPER]), LayoutBatch.from_scenarios([PAPER] * n)
-    rows = []
-    for i in range(n):
-        avoider.reset((*starts[i], 0.0), PAPER)
+    scenarios = [PAPER, ClutterGenerator(n_obstacles=(3, 6)).sample(np.random.default_rng(seed))]
+    n = 24
+    rows, states, which = [], [], []
+    while len(rows) < n:
+        k = len(rows) % 2
+        scenario = scenarios[k]
+        obstacle = scenario.obstacles[int(rng.integers(len(scenario.obstacles)))]
+        # activations in the obstacle's band, robots about it: both sides of every condition
+        bearing, spread = rng.uniform(-math.pi, math.pi), rng.uniform(0.0, 1.0)
+        r = obstacle.safety_distance + spread * (obstacle.release_distance - obstacle.safety_distance)
+        start = np.asarray(obstacle.center) + r * np.array([math.cos(bearing), math.sin(bearing)])
+        if any(
+            math.dist(start, o.center) <= o.release_distance for o in scenario.obstacles if o is not obstacle
+        ):
+            continue
+        avoider.reset((*start, 0.0), scenario)
         rows.append(avoider._latch[0])
-        assert avoider.holds(states[i], PAPER, elapsed[i]) == bool(
-            avoider.holds_batch(states[i : i + 1], avoider._latch, one, elapsed[i : i + 1])[0]
-        )
-    latch = np.array(rows)
+        states.append([*(start + rng.normal(0.0, 0.1, 2)), 0.0])
+        which.append(k)
+    latch, states = np.array(rows), np.array(states)
+    elapsed = rng.uniform(0.0, 2.0, n)
+    layouts = LayoutBatch.from_scenarios([scenarios[k] for k in which])
     batch = avoider.holds_batch(states, latch, layouts, elapsed)
-    assert batch.dtype == np.bool_
+    assert batch.dtype == np.bool_ and batch.shape == (n,)
+    by_hand = []
     for i in range(n):
+        scenario = scenarios[which[i]]
+        by_hand.append(_holds_by_hand(avoider, states[i], latch[i], scenario, elapsed[i]))
         avoider._latch = latch[i : i + 1]
-        assert batch[i] == avoider.holds(states[i], PAPER, elapsed[i])
+        assert avoider.holds(states[i], scenario, elapsed[i]) is by_hand[i], i
+    return batch, np.array(by_hand)
+
+
+@given(seed=st.integers(0, 2**16))
+def test_holds_batch_is_holds_robot_by_robot_and_the_three_conditions(seed):
+    batch, by_hand = _hold_draw(seed)
+    np.testing.assert_array_equal(batch, by_hand)
+
+
+def test_the_hold_draws_exercise_both_answers():
+    answers = np.concatenate([_hold_draw(seed)[0] for seed in range(10)])
+    assert 0.1 < answers.mean() < 0.9
 
 
 def test_an_inactive_latch_never_holds():

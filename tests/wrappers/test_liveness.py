@@ -111,8 +111,8 @@ def test_about_every_clutter_obstacle_of_two_layouts_every_run_reaches_the_goal_
 @pytest.mark.slow
 @pytest.mark.parametrize("bound", [0.25, 0.5])
 def test_about_every_clutter_obstacle_under_a_bounded_uniform_disturbance_every_run_reaches_the_goal(bound):
-    # At dt = 0.05 (docs/liveness_clutter-stdout.md: every run, the latest after 13.7 s at 0.5).
-    # Not at dt = 0.2: there 5 and 99 of the 768 runs were still short of the goal after 120 s
+    # At dt = 0.05 (docs/liveness_clutter-stdout.md: every run, the latest after 16.9 s at 0.5).
+    # Not at dt = 0.2: there 4 and 91 of the 768 runs were still short of the goal after 120 s
     # (README, liveness: not yet live in clutter under every declared bound).
     disturbance = UniformDisturbance(speed=bound, turn_rate=bound)
     for scenario, starts in clutter_band(layouts=2):
@@ -175,6 +175,7 @@ def test_without_the_hold_on_the_way_to_b_the_run_behind_a_clutter_obstacle_cycl
     from agents import ObstacleAvoider
 
     monkeypatch.setattr(ObstacleAvoider, "holds", None)
+    monkeypatch.setattr(ObstacleAvoider, "holds_batch", None)
     alone, supervised = behind_a_clutter_obstacle(False), behind_a_clutter_obstacle(True)
     with pytest.raises(AssertionError):
         check_ends_where_alone_ends(alone, supervised)

@@ -398,3 +398,19 @@ def test_a_batch_controller_that_holds_must_hold_in_a_batch_too():
 
     with pytest.raises(TypeError, match=re.escape("has no holds_batch")):
         VectorSupervisorWrapper(MultigoalUnicycleVectorEnv(1), safe_controller=SingleOnly())
+
+
+@pytest.mark.parametrize("vector", [False, True], ids=["single", "vector"])
+def test_a_controller_that_holds_in_a_batch_must_hold_alone_too(vector):
+    # With holds_batch alone the vector wrapper would hold and the single one would not.
+    from multigoal_env import MultigoalUnicycleVectorEnv
+    from wrappers import VectorSupervisorWrapper
+
+    class BatchOnly(ObstacleAvoider):
+        holds = None
+
+    with pytest.raises(TypeError, match=re.escape("BatchOnly has no holds")):
+        if vector:
+            VectorSupervisorWrapper(MultigoalUnicycleVectorEnv(1), safe_controller=BatchOnly())
+        else:
+            SupervisorWrapper(gym.make("MultigoalUnicycle-v0"), safe_controller=BatchOnly())
