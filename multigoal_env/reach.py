@@ -168,6 +168,11 @@ __all__ = [
 
 Rows = tuple[tuple[float, float, float, float], ...]
 
+STANDING = 1e-150
+"""A step shorter than this [m] stands: its path is its start. Below about 1e-154 m the squares
+in the circle's closed form are subnormal and lose their precision (a robot at 7.6e-157 m/s was
+put 1.8e-10 m closer to a centre 1 m away than it is)."""
+
 
 # --- the elementwise kernels (no validation; one body for floats and arrays) -------------------
 
@@ -181,10 +186,10 @@ def _step_terms(ops: Ops, theta: Any, v: Any, omega: Any, dt: float) -> tuple:
     turn = abs(omega) * dt  # Φ
     cos_half, sin_half, sinc_half = ops.cos_sin_sinc(0.5 * turn)
     chord = length * sinc_half
-    moving = length > 0.0
-    # With V = 0 the interior candidate is never used; adding 1 to its denominator there keeps the
-    # (discarded) quotient free of 0/0.
-    denominator_pad = (length == 0.0) * 1.0
+    moving = length > STANDING
+    # A standing robot never uses the interior candidate; adding 1 to its denominator there keeps
+    # the (discarded) quotient free of 0/0.
+    denominator_pad = (length <= STANDING) * 1.0
     return (
         cos_theta * sign_v,
         sin_theta * sign_v,

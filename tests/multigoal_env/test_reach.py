@@ -5,7 +5,7 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import assume, given
+from hypothesis import assume, example, given
 from hypothesis import strategies as st
 
 from multigoal_env.dynamics import flow
@@ -370,6 +370,7 @@ def test_robust_path_clearance_certifies_every_disturbed_path(
 
 
 @given(x=coords, y=coords, theta=angles, v=speeds, omega=rates, dt=steps, cx=coords, cy=coords)
+@example(x=0.0, y=0.0, theta=0.0, v=7.585533120648551e-157, omega=0.0, dt=0.05, cx=0.0, cy=1.0)
 def test_path_clearance_negative_iff_the_sampled_path_enters(x, y, theta, v, omega, dt, cx, cy):
     rho = 0.4
     clearance = path_clearance(x, y, theta, v, omega, dt, ((cx, cy, rho, 0.5),))
