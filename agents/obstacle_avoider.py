@@ -477,11 +477,11 @@ class ObstacleAvoider(AnalyticPolicy):
         A certified activation point lies outside the safety disk, :math:`|A - c| \ge ρ`; under a
         declared bound the avoider sees ρ grown by :math:`g` (within a quarter of the narrowest gap
         and half the goal's room), and A lies outside half of that disk wherever :math:`g \le ρ`.
-        One deeper (the reactive trigger, a disturbance beyond
-        the declared bound) is taken at :math:`ρ/2`: with :math:`|A - c|` itself the estimate
-        grows without bound as A nears c (some 860 s from 1 mm off c on the paper scenario), and the
-        hold would outlast any episode; from :math:`ρ/2` it stays within twice the time from the
-        safety circle, and a robot slower than that is handed back as the paper's would be.
+        One deeper (the reactive trigger, a disturbance beyond the declared bound) is taken at
+        :math:`ρ/2`: with :math:`|A - c|` itself the estimate grows without bound as A nears c
+        (some 860 s from 1 mm off c on the paper scenario), and the hold would outlast any
+        episode; from :math:`ρ/2` it stays within twice the time from the safety circle, and a
+        robot slower than that is handed back as the paper's would be.
 
         :param latch: latch rows ``(c, A, B, active)``, ``(n, 7)``.
         :param rho: the latched obstacle's safety distance ρ [m] as the avoider sees it, per row
