@@ -280,6 +280,22 @@ class ObstacleAvoider(AnalyticPolicy):
       declared bound) that way clears the certificate's reach too, up to the tangent limit when
       the goal lies within it (:meth:`latch_distance`; at a bias of 0.5 runs ended 1.13 m away
       without it, within 0.5 m as alone with it).
+    * **The way on from B (under a declared bound).** From B the go-to-goal controller heads
+      straight for the goal. With a ``clearing_margin``, where that way from the B on A's side
+      (the paper's, or the far B beyond :math:`R + m`) passes within :meth:`way_radius` of
+      another obstacle (a gap narrower than the ways the certificate's reach asks of both
+      obstacles: each step refused there, the robot went from one obstacle's avoider to the
+      other's), B is the far B of the other side of the line goal–c instead (at
+      :meth:`latch_distance`'s clearing distance, turned outwards as every B is: the robot goes
+      round the obstacle the other way), if the way from there keeps more room from the other
+      obstacles (the least, over them, of its distance from their way radii) and its chord A→B
+      enters no other release disk; otherwise B is as below. In clutter at
+      ``dt = 0.2`` under a uniform disturbance of 0.5, 91 of the 768 starts of ``python -m
+      benchmarks.liveness --scenario clutter --seconds 120`` were short of the goal at the end
+      without it, 4 with it; under a bias of 0.5, runs ended up to 3.57 m from the goal, 1.65 m
+      with it (alone: 0.50). The four left enter the gap before an activation: from inside it the
+      other side's far B is mostly turned outwards into the other obstacle's release disk, or its
+      way has less room. Without a declared bound nothing changes.
     * **Every obstacle is seen.** If the segment A→B passes through the release disk of another
       obstacle (a tight layout, where the paper's construction does not apply), B is taken on the
       other side of the line goal–c, and if that is blocked too, straight out from c at
@@ -371,7 +387,8 @@ class ObstacleAvoider(AnalyticPolicy):
         was refused each time near the goal and the activations cycled: runs ended up to 1.13 m
         from the goal, where the controller alone ends within 0.5 m. If the far B is blocked by
         another obstacle's release disk, the B of the release disk alone is tried before the
-        paper's short step.
+        paper's short step (after the way on from B of the class notes, which can take the far
+        B of the other side first).
 
         :param a: the activation point A [m].
         :param goal: the goal g [m].
@@ -553,10 +570,12 @@ class ObstacleAvoider(AnalyticPolicy):
         """Latch rows ``(c_x, c_y, A_x, A_y, B_x, B_y, active)`` for robots at ``(x, y)``.
 
         B is the paper's (turned outwards if need be; beyond :math:`R + m` at the clearing
-        distance of :meth:`latch_distance`) unless the segment A→B passes through the release
-        disk of another obstacle; then, with the paper's :math:`R^*` (the short step), B as the
-        paper has it, and if that is blocked too the intersection on the other side of the line
-        goal–c, and if that is blocked too, the point straight out from c at :math:`R^*`.
+        distance of :meth:`latch_distance`); with a clearing margin, the far B of the other side
+        where the way on from A's side's B is walled (:meth:`_onward`, the class notes); then,
+        unless the segment A→B passes through the release disk of another obstacle, that B; if
+        it does, with the paper's :math:`R^*` (the short step), B as the paper has it, and if
+        that is blocked too the intersection on the other side of the line goal–c, and if that
+        is blocked too, the point straight out from c at :math:`R^*`.
         """
         if centers.shape[1] == 0:  # no obstacle at all: an inactive latch (the law then rests)
             zero = np.zeros_like(x)
@@ -574,6 +593,9 @@ class ObstacleAvoider(AnalyticPolicy):
         b_x, b_y = self._outward(a, center, target_point(a, goal_xy, center, target), target)
         if centers.shape[1] > 1:
             others = (rho > 0.0) & (np.arange(centers.shape[1]) != pick[:, None])
+            if self.clearing_margin:  # the way on from B, before the fallbacks of a blocked chord
+                obstacles = (centers, rho, big_r)
+                b_x, b_y = self._onward(a, goal_xy, center, (distance, r, br), (b_x, b_y), obstacles, others)
             blocked = self._blocked(a, (b_x, b_y), centers, big_r, others)
             if blocked.any() and self.clearing_margin:
                 # A wider way is blocked more often: first the way that clears the release disk
@@ -598,6 +620,59 @@ class ObstacleAvoider(AnalyticPolicy):
                 b_x = np.where(blocked, fallback_x, b_x)
                 b_y = np.where(blocked, fallback_y, b_y)
         return np.stack([c[:, 0], c[:, 1], x, y, b_x, b_y, active], axis=-1)
+
+    def _onward(
+        self,
+        a: Point,
+        goal: Point,
+        center: Point,
+        latched: tuple[Any, Any, Any],
+        b: Point,
+        obstacles: tuple[np.ndarray, np.ndarray, np.ndarray],
+        others: np.ndarray,
+    ) -> Point:
+        """B, or the far B of the other side of the line goal–c where the straight way from B to
+        the goal is walled by another obstacle and the other side's way has more room from the
+        other obstacles (the class notes: *the way on from B*).
+
+        :param a: the activation points A.
+        :param goal: the goals.
+        :param center: the latched centres c.
+        :param latched: ``(|A - c|, ρ, R)`` of the latched obstacles.
+        :param b: the B taken so far.
+        :param obstacles: ``(centers, ρ, R)`` of every slot, ``(n, m, 2)``, ``(n, m)``, ``(n, m)``.
+        :param others: the slots of the other obstacles, ``(n, m)``.
+        """
+        room = self._way_room(b, goal, obstacles, others)
+        walled = room < 0.0
+        if not walled.any():
+            return b
+        distance, rho, big_r = latched
+        # The far B of latch_distance on the other side of the line goal–c, turned outwards as
+        # every B is: the robot goes round the latched obstacle the other way. (Turned outwards,
+        # its own way can still pass the latched obstacle: the next activation on it goes on
+        # round from there; only the other obstacles' walls are weighed.)
+        reach = self.way_radius(goal, center, rho, big_r)
+        far = np.maximum(
+            self.target_distance(distance, rho, big_r),
+            clearing_distance(a, goal, center, reach, min_angle=self.min_angle),
+        )
+        f_x, f_y = self._outward(a, center, target_point(a, goal, center, far, flip=True), far)
+        flip = walled & (self._way_room((f_x, f_y), goal, obstacles, others) > room)
+        flip &= ~self._blocked(a, (f_x, f_y), obstacles[0], obstacles[2], others)
+        return np.where(flip, f_x, b[0]), np.where(flip, f_y, b[1])
+
+    def _way_room(
+        self, b: Point, goal: Point, obstacles: tuple[np.ndarray, np.ndarray, np.ndarray], others: np.ndarray
+    ) -> np.ndarray:
+        """How far the segment B→goal keeps outside the :meth:`way_radius` of the ``others`` [m]:
+        the least over them (negative: the way is walled; ``inf`` without others)."""
+        centers, rho, big_r = obstacles
+        goal_x, goal_y = goal[0][:, None], goal[1][:, None]
+        c = (centers[..., 0], centers[..., 1])
+        radius = self.way_radius((goal_x, goal_y), c, rho, big_r)
+        gap = _segment_distance((b[0][:, None], b[1][:, None]), (goal_x, goal_y), c) - radius
+        return np.min(np.where(others, gap, np.inf), axis=-1)
 
     def _outward(self, a: Point, center: Point, b: Point, target: Any) -> Point:
         return outward_target(a, center, b, target, min_angle=self.min_angle)

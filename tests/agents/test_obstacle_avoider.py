@@ -594,3 +594,88 @@ def test_without_obstacles_an_active_latch_does_not_hold():
     avoider = ObstacleAvoider()
     avoider._latch = np.array([[0.5, 0.5, 0.5, 1.2, 1.3, 0.2, 1.0]])
     assert not avoider.holds((0.54, 1.05, 0.0), Scenario(obstacles=()), 0.0)
+
+
+def _segment_distance_by_hand(p, q, c):
+    u = (q[0] - p[0], q[1] - p[1])
+    length2 = u[0] ** 2 + u[1] ** 2
+    t = 0.0 if length2 == 0.0 else ((c[0] - p[0]) * u[0] + (c[1] - p[1]) * u[1]) / length2
+    t = min(1.0, max(0.0, t))
+    return math.dist(c, (p[0] + t * u[0], p[1] + t * u[1]))
+
+
+def _way_room_by_hand(avoider, b, scenario, latched):
+    """How far the straight way B→goal keeps outside the way radius of the obstacles other than
+    the latched one (the least; inf without others)."""
+    room = math.inf
+    for x, y, rho, big_r in scenario.rows:
+        if (x, y) != latched:
+            radius = float(avoider.way_radius(scenario.goal, (x, y), rho, big_r))
+            room = min(room, _segment_distance_by_hand(b, scenario.goal, (x, y)) - radius)
+    return room
+
+
+class _NoWayOn(ObstacleAvoider):
+    """The avoider without the way on from B (the mutant: B on A's side whatever its way)."""
+
+    def _onward(self, a, goal, center, latched, b, obstacles, others):
+        return b
+
+
+def test_b_goes_round_the_other_way_exactly_where_its_way_on_is_walled_and_the_other_side_has_more_room():
+    # Random activations about clutter obstacles. With a clearing margin, where the way from A's
+    # side's B (latch_distance, turned outwards) to the goal passes within the way radius of
+    # another obstacle, the far B of the other side of the line goal–c (turned outwards, so that
+    # its chord heads out of the obstacle) is taken exactly when its way keeps more room from the
+    # other obstacles and its chord A→B enters no other release disk; everywhere else B is the
+    # avoider's without the rule. Without a clearing margin nothing changes.
+    rng = np.random.default_rng(11)
+    margin = 0.265  # the shield's clearing margin r(v_max) + M_0 at dt = 0.2 under D = 0.5
+    flipped = walled = compared = 0
+    for seed in range(40):
+        env = MultigoalUnicycleEnv(scenario="clutter")
+        env.reset(seed=seed)
+        scenario = env.scenario
+        goal = scenario.goal
+        for _ in range(15 if len(scenario.rows) > 1 else 0):
+            cx, cy, rho, big_r = scenario.rows[rng.integers(len(scenario.rows))]
+            bearing, radius = rng.uniform(-math.pi, math.pi), rng.uniform(rho + 1e-6, big_r + 0.3)
+            a = (cx + radius * math.cos(bearing), cy + radius * math.sin(bearing))
+            if any(math.dist(a, (x, y)) <= r for x, y, _, r in scenario.rows if (x, y) != (cx, cy)):
+                continue  # inside another release disk
+            compared += 1
+            for clearing_margin in (0.0, margin):
+                taken = ObstacleAvoider(clearing_margin=clearing_margin)
+                natural = _NoWayOn(clearing_margin=clearing_margin)
+                taken.reset((*a, 0.0), scenario)
+                natural.reset((*a, 0.0), scenario)
+                c = tuple(float(v) for v in taken._latch[0, 0:2])
+                _, _, c_rho, c_big_r = next(row for row in scenario.rows if row[:2] == c)
+                beta = taken.min_angle
+                d = float(taken.latch_distance(a, goal, c, c_rho, c_big_r))
+                side = outward_target(a, c, target_point(a, goal, c, d), d, min_angle=beta)
+                room = _way_room_by_hand(taken, side, scenario, c)
+                if clearing_margin == 0.0 or room >= 0.0:
+                    assert np.array_equal(taken.target, natural.target)
+                    continue
+                walled += 1
+                reach = float(taken.way_radius(goal, c, c_rho, c_big_r))
+                far = max(
+                    float(taken.target_distance(math.dist(a, c), c_rho, c_big_r)),
+                    float(clearing_distance(a, goal, c, reach, min_angle=beta)),
+                )
+                other = outward_target(a, c, target_point(a, goal, c, far, flip=True), far, min_angle=beta)
+                chord_clear = all(
+                    _segment_distance_by_hand(a, other, (x, y)) >= r
+                    for x, y, _, r in scenario.rows
+                    if (x, y) != c
+                )
+                if not (_way_room_by_hand(taken, other, scenario, c) > room and chord_clear):
+                    assert np.array_equal(taken.target, natural.target)
+                    continue
+                flipped += 1
+                np.testing.assert_allclose(taken.target, other, rtol=0, atol=1e-12)
+                chord = np.subtract(taken.target, a)
+                normal = np.subtract(a, c) / math.dist(a, c)
+                assert chord @ normal >= np.linalg.norm(chord) * math.sin(beta) - 1e-9  # heads out
+    assert compared > 300 and walled > 20 and 0 < flipped < walled

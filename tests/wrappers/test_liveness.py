@@ -109,14 +109,17 @@ def test_about_every_clutter_obstacle_of_two_layouts_every_run_reaches_the_goal_
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("bound", [0.25, 0.5])
-def test_about_every_clutter_obstacle_under_a_bounded_uniform_disturbance_every_run_reaches_the_goal(bound):
-    # At dt = 0.05 (docs/liveness_clutter-stdout.md: every run, the latest after 16.9 s at 0.5).
-    # Not at dt = 0.2: there 4 and 91 of the 768 runs were still short of the goal after 120 s
-    # (README, liveness: not yet live in clutter under every declared bound).
+@pytest.mark.parametrize(("dt", "bound"), [(0.05, 0.25), (0.05, 0.5), (0.2, 0.25)])
+def test_about_every_clutter_obstacle_under_a_bounded_uniform_disturbance_every_run_reaches_the_goal(
+    dt, bound
+):
+    # docs/liveness_clutter-stdout.md: every run of the three layouts at these. Not yet at
+    # dt = 0.2 under 0.5: there 4 of the 768 runs were still short of the goal after 120 s (91
+    # before the way on from B; README, liveness: not yet live in clutter under every declared
+    # bound).
     disturbance = UniformDisturbance(speed=bound, turn_rate=bound)
     for scenario, starts in clutter_band(layouts=2):
-        check_live(run(starts, 0.05, disturbance, scenario=scenario, seconds=60.0))
+        check_live(run(starts, dt, disturbance, scenario=scenario, seconds=60.0))
 
 
 @pytest.mark.slow
@@ -180,3 +183,38 @@ def test_without_the_hold_on_the_way_to_b_the_run_behind_a_clutter_obstacle_cycl
     with pytest.raises(AssertionError):
         check_ends_where_alone_ends(alone, supervised)
     assert supervised.switches.sum() > 200
+
+
+CORRIDOR = 62
+"""Start 62 of the third clutter layout: the goal lies beyond the gap between the obstacles at
+(-0.22, -0.70) and (0.80, -0.36), 1.07 m apart, 0.44 m between their release disks; at dt = 0.2
+under a declared bound of 0.5 the ways that the default avoider's clearing margin (0.265 m)
+asks about the two add up to 1.16 m."""
+
+
+def by_a_narrow_gap():
+    """Start :data:`CORRIDOR` under a uniform disturbance of 0.5 at dt = 0.2 (seed 0), supervised."""
+    scenario, starts = clutter_band()[2]
+    disturbance = UniformDisturbance(speed=0.5, turn_rate=0.5)
+    return run([starts[CORRIDOR]], 0.2, disturbance, seconds=120.0, scenario=scenario)[0]
+
+
+def test_by_a_gap_the_certificate_does_not_pass_the_supervised_run_goes_round_and_reaches_the_goal():
+    # The way on from the B of the first activation runs through the gap: B is taken on the other
+    # side of that obstacle, whose way to the goal is clear (ObstacleAvoider, the way on from B).
+    trajectory = by_a_narrow_gap()
+    assert trajectory.success and trajectory.clearance.min() >= 0.0
+    assert trajectory.switches.sum() <= 5
+
+
+def test_without_the_way_on_from_b_the_run_by_the_narrow_gap_ping_pongs(monkeypatch):
+    # The mutant the test above must catch: each activation's B lay on the gap's side, the way
+    # from it through the gap was refused, and the robot went from one obstacle's avoider to the
+    # other's (196 switches in 120 s, 0.87 m from the goal at the end; 3 with it).
+    from agents import ObstacleAvoider
+
+    monkeypatch.setattr(
+        ObstacleAvoider, "_onward", lambda self, a, goal, center, latched, b, obstacles, others: b
+    )
+    trajectory = by_a_narrow_gap()
+    assert not trajectory.success and trajectory.switches.sum() > 100
