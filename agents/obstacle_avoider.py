@@ -279,10 +279,16 @@ class ObstacleAvoider(AnalyticPolicy):
       ``clearing_margin`` (what the supervisor wrappers give their default avoider under a
       declared bound) that way clears the certificate's reach too, up to the tangent limit when
       the goal lies within it (:meth:`latch_distance`; at a bias of 0.5 runs ended 1.13 m away
-      without it, within 0.5 m as alone with it).
+      without it, within 0.5 m as alone with it), and every activation gets that B, not only
+      those beyond :math:`R + m`: with the paper's B a margin beyond the release circle, a robot
+      between two clutter obstacles at ``dt = 0.05`` under a bias of 0.5 was handed back a hair
+      further round each time, the bias undid it, and runs of ``python -m benchmarks.liveness
+      --scenario clutter --seconds 120`` ended up to 1.18 m from the goal (alone: 0.50); now
+      every run ends within 0.50 m there. Without a clearing margin the paper's B stands
+      within :math:`R + m`.
     * **The way on from B (under a declared bound).** From B the go-to-goal controller heads
       straight for the goal. With a ``clearing_margin``, where that way from the B on A's side
-      (the paper's, or the far B beyond :math:`R + m`) passes within :meth:`way_radius` of
+      (the far B of :meth:`latch_distance`) passes within :meth:`way_radius` of
       another obstacle (a gap narrower than the ways the certificate's reach asks of both
       obstacles: each step refused there, the robot went from one obstacle's avoider to the
       other's), B is the far B of the other side of the line goal–c instead (at
@@ -292,10 +298,11 @@ class ObstacleAvoider(AnalyticPolicy):
       enters no other release disk; otherwise B is as below. In clutter at
       ``dt = 0.2`` under a uniform disturbance of 0.5, 91 of the 768 starts of ``python -m
       benchmarks.liveness --scenario clutter --seconds 120`` were short of the goal at the end
-      without it, 4 with it; under a bias of 0.5, runs ended up to 3.57 m from the goal, 1.65 m
-      with it (alone: 0.50). The four left enter the gap before an activation: from inside it the
-      other side's far B is mostly turned outwards into the other obstacle's release disk, or its
-      way has less room. Without a declared bound nothing changes.
+      without it, 4 with it (6 once every activation got the far B, above); under a bias of 0.5,
+      runs ended up to 3.57 m from the goal, 1.65 m with it (2.02 m then; alone: 0.50). The runs
+      left short enter the gap before an activation: from inside it the other side's far B is
+      mostly turned outwards into the other obstacle's release disk, or its way has less room.
+      Without a declared bound nothing changes.
     * **Every obstacle is seen.** If the segment A→B passes through the release disk of another
       obstacle (a tight layout, where the paper's construction does not apply), B is taken on the
       other side of the line goal–c, and if that is blocked too, straight out from c at
@@ -366,7 +373,9 @@ class ObstacleAvoider(AnalyticPolicy):
     ) -> Any:
         r"""The distance from c of the latched B (elementwise): :meth:`target_distance`, and for an
         activation point beyond the paper's :math:`R + m` (predictive triggering at a large
-        ``dt``, disturbances) at least :func:`clearing_distance` of :math:`R + m`: where the
+        ``dt``, disturbances), and with a ``clearing_margin`` (the shield's default avoider under
+        a declared bound) for every activation point, at least :func:`clearing_distance` of
+        :math:`R + m`: where the
         chord A→B heads out steeply enough, B is on the circle about the goal, from where the
         straight way to the goal clears the release disk; behind the obstacle it is not (no chord
         from there heads out), and :func:`outward_target` turns B outwards, off the circle, at
@@ -402,7 +411,8 @@ class ObstacleAvoider(AnalyticPolicy):
         distance = ops.hypot(a_x - c_x, a_y - c_y)
         paper = big_r + self.margin * (big_r - rho)
         target = self.target_distance(distance, rho, big_r)
-        far = distance > paper
+        # Beyond R + m; under a declared bound (a clearing margin) every activation (class notes).
+        far = distance > paper if not self.clearing_margin else distance >= 0.0
         if not ops.any(far):
             return target
         reach = self.way_radius(goal, center, rho, big_r, clearing_margin)

@@ -4,6 +4,7 @@ paper scenario and about every obstacle of clutter layouts."""
 
 import math
 
+import numpy as np
 import pytest
 
 from benchmarks.liveness import CLUTTER_OBSTACLES, band_starts, clutter_band, measure, run
@@ -114,19 +115,21 @@ def test_about_every_clutter_obstacle_under_a_bounded_uniform_disturbance_every_
     dt, bound
 ):
     # docs/liveness_clutter-stdout.md: every run of the three layouts at these. Not yet at
-    # dt = 0.2 under 0.5: there 4 of the 768 runs were still short of the goal after 120 s (91
-    # before the way on from B; README, liveness: not yet live in clutter under every declared
-    # bound).
+    # dt = 0.2 under 0.5: there 6 of the 768 runs were still short of the goal after 120 s (91
+    # before the way on from B; README, liveness: not yet live in clutter at dt = 0.2 under
+    # D = 0.5).
     disturbance = UniformDisturbance(speed=bound, turn_rate=bound)
     for scenario, starts in clutter_band(layouts=2):
         check_live(run(starts, dt, disturbance, scenario=scenario, seconds=60.0))
 
 
 @pytest.mark.slow
-def test_in_clutter_under_a_constant_bias_every_run_ends_where_the_controller_alone_ends():
+@pytest.mark.parametrize(("dt", "bias"), [(0.05, 0.25), (0.05, 0.5), (0.2, 0.25)])
+def test_in_clutter_under_a_constant_bias_every_run_ends_where_the_controller_alone_ends(dt, bias):
+    # Not yet at dt = 0.2 under 0.5 (README, liveness: runs end up to 2.02 m from the goal).
     groups = clutter_band(layouts=2)
-    alone = measure(0.05, "bias", 0.25, supervised=False, scenario="clutter", starts=groups)
-    supervised = measure(0.05, "bias", 0.25, supervised=True, scenario="clutter", starts=groups)
+    alone = measure(dt, "bias", bias, supervised=False, scenario="clutter", starts=groups)
+    supervised = measure(dt, "bias", bias, supervised=True, scenario="clutter", starts=groups)
     assert alone.violating > 0 and supervised.violating == 0
     assert supervised.final_max <= alone.final_max + 0.01
 
@@ -218,3 +221,52 @@ def test_without_the_way_on_from_b_the_run_by_the_narrow_gap_ping_pongs(monkeypa
     )
     trajectory = by_a_narrow_gap()
     assert not trajectory.success and trajectory.switches.sum() > 100
+
+
+GAP = 7
+"""Start 7 of the second clutter layout: in the band of the obstacle at (-0.81, 0.27), the goal
+behind it, and the obstacle at (-0.69, 1.29) 0.24 m beyond its release disk."""
+
+
+def _paper_b_within_r_plus_m(original):
+    """``ObstacleAvoider.latch_distance`` as it was: the clearing distance only for activations
+    beyond R + m, the paper's R* within (the mutant of the test below)."""
+
+    def latch_distance(self, a, goal, center, rho, big_r, clearing_margin=None):
+        distance = np.hypot(a[0] - center[0], a[1] - center[1])
+        paper = big_r + self.margin * (big_r - rho)
+        far = original(self, a, goal, center, rho, big_r, clearing_margin)
+        return np.where(distance > paper, far, self.target_distance(distance, rho, big_r))
+
+    return latch_distance
+
+
+def by_a_gap_under_a_bias(supervised):
+    """Start :data:`GAP` under a bias of 0.5 at the default dt = 0.05 (seed 0)."""
+    from multigoal_env import ConstantBiasDisturbance
+
+    scenario, starts = clutter_band()[1]
+    disturbance = ConstantBiasDisturbance(speed=0.5, turn_rate=0.5)
+    return run([starts[GAP]], 0.05, disturbance, seconds=120.0, scenario=scenario, supervised=supervised)[0]
+
+
+def test_by_a_gap_under_a_bias_at_the_default_period_the_supervised_run_ends_where_the_controller_alone_ends():
+    # Every activation under the declared bound gets the B whose way to the goal clears the
+    # obstacle (ObstacleAvoider.latch_distance), not the paper's a margin beyond R.
+    alone, supervised = by_a_gap_under_a_bias(False), by_a_gap_under_a_bias(True)
+    check_ends_where_alone_ends(alone, supervised)
+    assert supervised.switches.sum() <= 5
+
+
+def test_with_the_papers_b_within_r_plus_m_the_run_by_the_gap_cycles(monkeypatch):
+    # The mutant the test above must catch: handed back a hair further round each time, the bias
+    # undid it (296 switches in 120 s, 1.08 m from the goal; alone 0.03 m).
+    from agents import ObstacleAvoider
+
+    monkeypatch.setattr(
+        ObstacleAvoider, "latch_distance", _paper_b_within_r_plus_m(ObstacleAvoider.latch_distance)
+    )
+    alone, supervised = by_a_gap_under_a_bias(False), by_a_gap_under_a_bias(True)
+    with pytest.raises(AssertionError):
+        check_ends_where_alone_ends(alone, supervised)
+    assert supervised.switches.sum() > 200
