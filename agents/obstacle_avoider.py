@@ -269,8 +269,10 @@ class ObstacleAvoider(AnalyticPolicy):
       way to the goal clears the release disk (:meth:`latch_distance`, :func:`clearing_distance`;
       behind the obstacle turned outwards, off that circle, so that ``y1`` grows there: up to
       0.41 m on the paper scenario without a declared bound, more with one, where the grown disk
-      and the clearing margin put B farther out). If its chord runs through another obstacle's release disk,
-      the paper's short step is taken instead, with its fallbacks.
+      and the clearing margin put B farther out). If its chord runs through another obstacle's
+      release disk, the B of that release disk's own clearing distance is tried (with a
+      clearing margin), then the paper's short step, with its fallbacks (after the way on from
+      B, below).
       With B only a margin beyond A, a robot behind the obstacle was handed back a hair further
       round each time, and the go-to-goal controller's next step was refused again: at
       ``dt = 0.2`` under a constant bias of 0.25, whose drift while the robot turned in place
@@ -404,7 +406,11 @@ class ObstacleAvoider(AnalyticPolicy):
         :param center: the obstacle centre c [m].
         :param rho: ρ [m].
         :param big_r: R [m].
-        :param clearing_margin: the margin to use [m] (default: :attr:`clearing_margin`).
+        :param clearing_margin: the margin of the way to clear [m] (default:
+            :attr:`clearing_margin`). Which activations get the clearing distance is the
+            avoider's own: every one with a nonzero :attr:`clearing_margin`, whatever this
+            argument (0 asks for the way that clears the release disk only), those beyond
+            :math:`R + m` without.
         """
         (a_x, a_y), (c_x, c_y) = a, center
         ops = ops_for(a_x, a_y, c_x, c_y, rho, big_r)
@@ -583,7 +589,9 @@ class ObstacleAvoider(AnalyticPolicy):
         distance of :meth:`latch_distance`); with a clearing margin, the far B of the other side
         where the way on from A's side's B is walled (:meth:`_onward`, the class notes); then,
         unless the segment A→B passes through the release disk of another obstacle, that B; if
-        it does, with the paper's :math:`R^*` (the short step), B as the paper has it, and if
+        it does, with a clearing margin, the B of the release disk's own clearing distance
+        (``latch_distance(..., clearing_margin=0.0)``) if its chord is free, and otherwise, with
+        the paper's :math:`R^*` (the short step), B as the paper has it, and if
         that is blocked too the intersection on the other side of the line goal–c, and if that
         is blocked too, the point straight out from c at :math:`R^*`.
         """

@@ -681,15 +681,17 @@ def test_b_goes_round_the_other_way_exactly_where_its_way_on_is_walled_and_the_o
     assert compared > 300 and walled > 20 and 0 < flipped < walled
 
 
+@pytest.mark.parametrize("radius", [0.5 + 1e-6, 0.525, 0.55])
 @pytest.mark.parametrize(
-    "bearing", [0.5 * math.pi, 0.75 * math.pi, math.pi, -0.25 * math.pi, -0.75 * math.pi]
+    "bearing", [0.25 * math.pi, 0.5 * math.pi, math.pi, -0.25 * math.pi, -0.75 * math.pi]
 )
-def test_with_a_clearing_margin_every_activation_gets_the_clearing_distance(bearing):
-    # On R (within R + m): the paper's R* without a clearing margin; with one, the distance from
-    # which the way to the goal clears the wider radius (here capped by the goal's distance from
-    # c: 0.75 m from c for A between c and the goal, up to 1.45 m on the far side).
+def test_with_a_clearing_margin_every_activation_gets_the_clearing_distance(bearing, radius):
+    # From just outside ρ to R (within R + m): the paper's R* without a clearing margin; with
+    # one, the distance from which the way to the goal clears the wider radius (here capped by
+    # the goal's distance from c: about 0.75 m from c for A between c and the goal, up to 1.53 m
+    # straight behind the obstacle).
     c, goal, rho, big_r = (0.5, 0.5), (0.0, 0.0), 0.5, 0.55
-    a = (c[0] + big_r * math.cos(bearing), c[1] + big_r * math.sin(bearing))
+    a = (c[0] + radius * math.cos(bearing), c[1] + radius * math.sin(bearing))
     paper = ObstacleAvoider()
     assert paper.latch_distance(a, goal, c, rho, big_r) == pytest.approx(0.555)
     wide = ObstacleAvoider(clearing_margin=0.265)

@@ -34,7 +34,8 @@ def test_from_the_whole_band_every_run_reaches_the_goal(dt):
 def test_from_the_band_under_a_bounded_uniform_disturbance_every_run_reaches_the_goal(dt, bound):
     # Within a minute: at dt = 0.2 the certificate's tube and margin (0.1 m and 0.135 m at
     # D = 0.5) exceed the goal's room for the grown release set, and hand-backs are taken over
-    # again within a step or two; runs get there, slowly (the last after 35.8 s at D = 0.5).
+    # again within a step or two; runs get there, more slowly (the last after 16.8 s at D = 0.5,
+    # docs/liveness-stdout.md).
     check_live(run(band_starts(), dt, UniformDisturbance(speed=bound, turn_rate=bound), seconds=60.0))
 
 
@@ -213,7 +214,7 @@ def test_by_a_gap_the_certificate_does_not_pass_the_supervised_run_goes_round_an
 def test_without_the_way_on_from_b_the_run_by_the_narrow_gap_ping_pongs(monkeypatch):
     # The mutant the test above must catch: each activation's B lay on the gap's side, the way
     # from it through the gap was refused, and the robot went from one obstacle's avoider to the
-    # other's (196 switches in 120 s, 0.87 m from the goal at the end; 3 with it).
+    # other's (190 switches in 120 s, 0.97 m from the goal at the end; 3 with it).
     from agents import ObstacleAvoider
 
     monkeypatch.setattr(
