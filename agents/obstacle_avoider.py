@@ -613,7 +613,7 @@ class ObstacleAvoider(AnalyticPolicy):
             others = (rho > 0.0) & (np.arange(centers.shape[1]) != pick[:, None])
             if self.clearing_margin:  # the way on from B, before the fallbacks of a blocked chord
                 obstacles = (centers, rho, big_r)
-                b_x, b_y = self._onward(a, goal_xy, center, (distance, r, br), (b_x, b_y), obstacles, others)
+                b_x, b_y = self._onward(a, goal_xy, center, target, (b_x, b_y), obstacles, others)
             blocked = self._blocked(a, (b_x, b_y), centers, big_r, others)
             if blocked.any() and self.clearing_margin:
                 # A wider way is blocked more often: first the way that clears the release disk
@@ -644,7 +644,7 @@ class ObstacleAvoider(AnalyticPolicy):
         a: Point,
         goal: Point,
         center: Point,
-        latched: tuple[Any, Any, Any],
+        far: Any,
         b: Point,
         obstacles: tuple[np.ndarray, np.ndarray, np.ndarray],
         others: np.ndarray,
@@ -656,7 +656,8 @@ class ObstacleAvoider(AnalyticPolicy):
         :param a: the activation points A.
         :param goal: the goals.
         :param center: the latched centres c.
-        :param latched: ``(|A - c|, ρ, R)`` of the latched obstacles.
+        :param far: the distance from c of the far B (:meth:`latch_distance`, with the clearing
+            margin; the same on both sides of the line goal–c).
         :param b: the B taken so far.
         :param obstacles: ``(centers, ρ, R)`` of every slot, ``(n, m, 2)``, ``(n, m)``, ``(n, m)``.
         :param others: the slots of the other obstacles, ``(n, m)``.
@@ -665,16 +666,10 @@ class ObstacleAvoider(AnalyticPolicy):
         walled = room < 0.0
         if not walled.any():
             return b
-        distance, rho, big_r = latched
         # The far B of latch_distance on the other side of the line goal–c, turned outwards as
         # every B is: the robot goes round the latched obstacle the other way. (Turned outwards,
         # its own way can still pass the latched obstacle: the next activation on it goes on
         # round from there; only the other obstacles' walls are weighed.)
-        reach = self.way_radius(goal, center, rho, big_r)
-        far = np.maximum(
-            self.target_distance(distance, rho, big_r),
-            clearing_distance(a, goal, center, reach, min_angle=self.min_angle),
-        )
         f_x, f_y = self._outward(a, center, target_point(a, goal, center, far, flip=True), far)
         flip = walled & (self._way_room((f_x, f_y), goal, obstacles, others) > room)
         flip &= ~self._blocked(a, (f_x, f_y), obstacles[0], obstacles[2], others)

@@ -618,7 +618,7 @@ def _way_room_by_hand(avoider, b, scenario, latched):
 class _NoWayOn(ObstacleAvoider):
     """The avoider without the way on from B (the mutant: B on A's side whatever its way)."""
 
-    def _onward(self, a, goal, center, latched, b, obstacles, others):
+    def _onward(self, a, goal, center, far, b, obstacles, others):
         return b
 
 

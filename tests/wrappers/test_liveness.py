@@ -218,7 +218,7 @@ def test_without_the_way_on_from_b_the_run_by_the_narrow_gap_ping_pongs(monkeypa
     from agents import ObstacleAvoider
 
     monkeypatch.setattr(
-        ObstacleAvoider, "_onward", lambda self, a, goal, center, latched, b, obstacles, others: b
+        ObstacleAvoider, "_onward", lambda self, a, goal, center, far, b, obstacles, others: b
     )
     trajectory = by_a_narrow_gap()
     assert not trajectory.success and trajectory.switches.sum() > 100
