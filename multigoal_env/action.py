@@ -36,7 +36,7 @@ def read_action(action: Any, *, name: str = "action") -> tuple[float, float]:
     if type(action) is not np.ndarray:
         try:
             action = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ValueError(f"Expected `{name}` to be 2 finite numbers, actually: {action!r}") from None
     if action.shape != (2,) or action.dtype.kind not in "fiu":
         raise ValueError(

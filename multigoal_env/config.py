@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 from functools import cached_property
+from typing import Any
 
 from multigoal_env.action import ActionScaling
 from multigoal_env.disturbance import Disturbance
@@ -131,7 +132,20 @@ class EnvConfig:
 class ConfiguredEnv:
     """The parameters both environments read from their :attr:`config`, as read-only properties."""
 
-    config: EnvConfig
+    _config: EnvConfig
+
+    @property
+    def config(self) -> EnvConfig:
+        """The validated parameters, fixed at construction."""
+        return self._config
+
+    @config.setter
+    def config(self, value: Any) -> None:
+        raise AttributeError(
+            f"{type(self).__name__}.config is fixed at construction: the spaces, and a shield's "
+            "certificate, are built from it; make a new environment with the parameters you want "
+            "(e.g. gymnasium.make(env_id, dt=0.1))"
+        )
 
     @property
     def scenario_source(self) -> ScenarioSource:

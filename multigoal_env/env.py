@@ -176,7 +176,7 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
         disturbance: Disturbance | None = EnvConfig.disturbance,
         render_mode: str | None = None,
     ) -> None:
-        self.config = EnvConfig(
+        self._config = EnvConfig(
             scenario=scenario,
             dt=dt,
             max_speed=max_speed,
@@ -191,7 +191,6 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
             terminate_on_violation=terminate_on_violation,
             disturbance=disturbance,
         )
-        """The validated parameters."""
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"Expected `render_mode` in {self.metadata['render_modes']} or None, "
@@ -205,7 +204,7 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
 
         # The scenario in force (before the first reset: a draw with seed 0) and the state, as
         # plain floats for the hot path.
-        self.scenario: Scenario = self.scenario_source.sample(np.random.default_rng(0))
+        self._scenario: Scenario = self.scenario_source.sample(np.random.default_rng(0))
         self._x = self._y = self._theta = 0.0
         self._outputs: SafetyOutputs | None = None
         self._disturbance_episode: Any = None
@@ -217,6 +216,19 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
         self._frame_outputs: SafetyOutputs | None = None
         self.render_annotations: dict[str, Any] = {}
         """More lines for the frames' overlay, by name (a shield writes its ``mode`` here)."""
+
+    @property
+    def scenario(self) -> Scenario:
+        """The scenario in force: drawn from the scenario source at each reset."""
+        return self._scenario
+
+    @scenario.setter
+    def scenario(self, value: Any) -> None:
+        raise AttributeError(
+            "MultigoalUnicycleEnv.scenario is drawn from the scenario source at each reset (the "
+            "outputs, and a shield's sets, are of that scenario): pass scenario=... at "
+            "construction, or a source whose sample() gives the scenarios you want"
+        )
 
     @property
     def goal_tolerance(self) -> float:
@@ -279,7 +291,7 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
                 check_starts(start[None], distances, scenario.safety_distances)
             else:
                 start = scenario.sample_start(self.np_random)
-        self.scenario = scenario
+        self._scenario = scenario
         self._x, self._y, self._theta = (
             float(start[0]),
             float(start[1]),

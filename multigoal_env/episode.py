@@ -124,7 +124,7 @@ def _read_state(value: Any, shape: tuple[int, ...]) -> np.ndarray:
     what = "(x, y, theta)" if len(shape) == 1 else "one (x, y, theta) per robot reset"
     try:
         array = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         array = None
     if array is None or array.shape != shape:
         raise ValueError(f'Expected `options["state"]` to be {what}, of shape {shape}, actually: {value!r}')

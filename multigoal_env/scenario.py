@@ -222,7 +222,7 @@ class Scenario:
         """``state`` as a float array ``(x, y, θ)``, if finite and outside every safety disk."""
         try:
             array = np.array(state, dtype=np.float64)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             array = None
         if array is None or array.shape != (3,):
             raise ValueError(f"Expected `{name}` to be (x, y, theta), actually: {state!r}")

@@ -43,6 +43,13 @@ from multigoal_env.validation import positive_int
 __all__ = ["MultigoalUnicycleVectorEnv"]
 
 
+def _read_only(array: np.ndarray) -> np.ndarray:
+    """A read-only view of ``array``."""
+    view = array.view()
+    view.flags.writeable = False
+    return view
+
+
 def _read_only_where(condition: np.ndarray, new: np.ndarray, old: np.ndarray) -> np.ndarray:
     """``np.where(condition, new, old)``, read-only as every ``info`` array the env hands out."""
     mask = condition if new.ndim == 1 else condition.reshape(-1, *([1] * (new.ndim - 1)))
@@ -135,7 +142,7 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
             ) from None
         if render_mode is not None:
             raise ValueError(f"The vector environment does not render, got `render_mode`={render_mode!r}")
-        self.config = EnvConfig(
+        self._config = EnvConfig(
             scenario=scenario,
             dt=dt,
             max_speed=max_speed,
@@ -150,7 +157,6 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
             terminate_on_violation=terminate_on_violation,
             disturbance=disturbance,
         )
-        """The validated parameters, the single environment's."""
         self.num_envs = num_envs
         self.max_episode_steps = max_episode_steps
         self.autoreset_mode = autoreset_mode
@@ -162,11 +168,10 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
 
         n = self.num_envs
-        self.states = np.zeros((n, 3), order="F")
-        """The states ``(x, y, θ)`` of the robots, ``(n, 3)`` (Fortran order: columns contiguous)."""
-        self.layouts = self._draw_layouts(np.random.default_rng(0), n)
-        """The layouts in force, padded: :class:`~multigoal_env.scenario.LayoutBatch`."""
-        self.steps = np.zeros(n, dtype=np.int64)
+        self._states = np.zeros((n, 3), order="F")
+        self._layouts = self._draw_layouts(np.random.default_rng(0), n)
+        self._layouts_seen: tuple[LayoutBatch, LayoutBatch] | None = None  # (layouts, read-only views)
+        self._steps = np.zeros(n, dtype=np.int64)
         self._episode_cost = np.zeros(n)
         self._violating_steps = np.zeros(n, dtype=np.int64)
         self._disturbance_episode: np.ndarray | None = None
@@ -232,9 +237,9 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
         self._install(rows, episodes.layouts)
         if episodes.disturbance is not None:
             self._set_disturbance_episodes(rows, episodes.disturbance)
-        self.states[rows] = starts
-        self.states[rows, 2] = ARRAY.wrap(self.states[rows, 2])
-        self.steps[rows] = 0
+        self._states[rows] = starts
+        self._states[rows, 2] = ARRAY.wrap(self._states[rows, 2])
+        self._steps[rows] = 0
         self._episode_cost[rows] = 0.0
         self._violating_steps[rows] = 0
 
@@ -246,7 +251,7 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
     def _install(self, rows: np.ndarray, layouts: LayoutBatch) -> None:
         """Put ``layouts`` (one per row) into :attr:`layouts`, growing the obstacle slots if need be."""
         m = layouts.centers.shape[1]
-        current = self.layouts
+        current = self._layouts
         if m > current.centers.shape[1]:
             grown = LayoutBatch.empty(self.num_envs, m)
             k = current.centers.shape[1]
@@ -254,7 +259,7 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
             grown.centers[:, :k] = current.centers
             grown.safety_distances[:, :k] = current.safety_distances
             grown.release_distances[:, :k] = current.release_distances
-            self.layouts = current = grown
+            self._layouts = current = grown
         k = current.centers.shape[1]
         pad = LayoutBatch.empty(len(rows), k)
         pad.centers[:, :m] = layouts.centers
@@ -312,9 +317,9 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
             actions = self.read_actions(actions)
         v, omega = self.action_scaling.scale(actions[:, 0], actions[:, 1])
         if self.disturbance is not None:
-            layouts = self.layouts
+            layouts = self._layouts
             context = DisturbanceContext(
-                self.states, v, omega, self.dt, layouts.centers, layouts.safety_distances
+                self._states, v, omega, self.dt, layouts.centers, layouts.safety_distances
             )
             drawn = self.disturbance.draw(
                 self.np_random, self._disturbance_episode, n=self.num_envs, context=context
@@ -328,20 +333,20 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
             restart = np.flatnonzero(self._autoreset)
         if restart is not None and len(restart):
             self._restart(restart)
-            restarted = self.states[restart].copy()
-        start = self.states  # kept as the step's start: the new states go into a new array
+            restarted = self._states[restart].copy()
+        start = self._states  # kept as the step's start: the new states go into a new array
         x, y, theta = flow(start[:, 0], start[:, 1], start[:, 2], v, omega, self.dt)
-        states = self.states = np.empty_like(start)
+        states = self._states = np.empty_like(start)
         states[:, 0], states[:, 1], states[:, 2] = x, y, ARRAY.wrap(theta)
-        self.steps += 1
+        self._steps += 1
         before = self._outputs
         if restart is not None and len(restart):
             states[restart] = restarted
-            self.steps[restart] = 0
+            self._steps[restart] = 0
         state = self._outputs = self._evaluate()
         # The safety of the whole step: its path, not only where it ends.
         path = batch_step_clearance(
-            start, (v, omega), self.dt, self.layouts, (before.clearance, state.clearance)
+            start, (v, omega), self.dt, self._layouts, (before.clearance, state.clearance)
         )
         if restart is not None and len(restart):  # a restarted robot did not move: its start counts
             path[restart] = state.clearance[restart]
@@ -356,7 +361,7 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
         if self.max_episode_steps is None:
             truncated = np.zeros(self.num_envs, dtype=bool)
         else:
-            truncated = (self.steps >= self.max_episode_steps) & ~terminated
+            truncated = (self._steps >= self.max_episode_steps) & ~terminated
         if restart is not None and len(restart):
             self._episode_cost[restart] = outputs.cost[restart]
             for value in terms.values():
@@ -407,7 +412,7 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
             )
         try:
             array = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ValueError(
                 f"Expected `actions` to be finite numbers of shape ({self.num_envs}, 2), "
                 f"actually: {actions!r}"
@@ -427,11 +432,11 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
     def _evaluate(self, rows: np.ndarray | None = None) -> SafetyOutputs:
         """The outputs of the current states (of ``rows`` only: updated in place); keeps the
         distances to the obstacles for the observation."""
-        layouts = self.layouts
+        layouts = self._layouts
         if rows is None:
-            self._distances = obstacle_distances(self.states[:, :2], layouts.centers)
-            return batch_outputs(self.states[:, :2], layouts, self._distances)
-        positions = self.states[rows, :2]
+            self._distances = obstacle_distances(self._states[:, :2], layouts.centers)
+            return batch_outputs(self._states[:, :2], layouts, self._distances)
+        positions = self._states[rows, :2]
         sub = layouts.take(rows)
         distances = obstacle_distances(positions, sub.centers)
         self._distances[rows] = distances
@@ -439,17 +444,51 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
             full[rows] = part
         return self._outputs
 
+    # The robots' state, as the shields read it: read-only views (writing into one raises
+    # ``ValueError``), so that nothing outside the environment makes its outputs stale; a robot
+    # is put somewhere by ``reset(options={"state": ...})``, which checks and evaluates it.
+
+    @property
+    def states(self) -> np.ndarray:
+        """The states ``(x, y, θ)`` of the robots, ``(n, 3)`` (Fortran order: columns
+        contiguous), read-only."""
+        return _read_only(self._states)
+
+    @states.setter
+    def states(self, value: Any) -> None:
+        raise AttributeError(
+            "MultigoalUnicycleVectorEnv.states is the environment's own (its outputs, and a "
+            "shield's decisions, are of those states): put robots somewhere with "
+            "reset(options={'state': ..., 'reset_mask': ...})"
+        )
+
+    @property
+    def layouts(self) -> LayoutBatch:
+        """The layouts in force, padded (:class:`~multigoal_env.scenario.LayoutBatch`), read-only."""
+        seen = self._layouts_seen
+        if seen is None or seen[0] is not self._layouts:  # new slots since: new views
+            layouts = self._layouts
+            arrays = (layouts.goals, layouts.centers, layouts.safety_distances, layouts.release_distances)
+            views = LayoutBatch(*(_read_only(a) for a in arrays))
+            seen = self._layouts_seen = (layouts, views)
+        return seen[1]
+
+    @property
+    def steps(self) -> np.ndarray:
+        """Steps since each robot's reset, read-only."""
+        return _read_only(self._steps)
+
     @property
     def outputs(self) -> SafetyOutputs:
-        """The outputs of the current states."""
+        """The outputs of the current states (read-only views)."""
         if self._outputs is None:
             raise reset_needed("reading the outputs")
-        return self._outputs
+        return SafetyOutputs(*(_read_only(value) for value in self._outputs))
 
     @property
     def time(self) -> np.ndarray:
         """Time since each robot's reset [s]."""
-        return self.steps * self.dt
+        return self._steps * self.dt
 
     def predict_states(self, actions: Any, *, validated: bool = False) -> np.ndarray:
         """The states one step ahead under ``actions`` ``(n, 2)``, without disturbance.
@@ -458,7 +497,7 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
         """
         if not validated:
             actions = self.read_actions(actions)
-        s = self.states
+        s = self._states
         v, omega = self.action_scaling.scale(actions[:, 0], actions[:, 1])
         x, y, theta = flow(s[:, 0], s[:, 1], s[:, 2], v, omega, self.dt)
         predicted = np.empty((self.num_envs, 3), order="F")
@@ -469,15 +508,16 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
         """The observations of all robots, or of ``rows``."""
         spec = self.config.observation
         if rows is None:
-            return encode_batch(self.states, self.layouts, self._distances, self._outputs, spec)
+            return encode_batch(self._states, self._layouts, self._distances, self._outputs, spec)
         outputs = SafetyOutputs(*(value[rows] for value in self._outputs))
-        return encode_batch(self.states[rows], self.layouts.take(rows), self._distances[rows], outputs, spec)
+        layouts, distances = self._layouts.take(rows), self._distances[rows]
+        return encode_batch(self._states[rows], layouts, distances, outputs, spec)
 
     def _info(self, outputs: SafetyOutputs) -> dict[str, Any]:
         return batch_episode_info(
             outputs,
             self.task,
-            steps=self.steps,
+            steps=self._steps,
             dt=self.dt,
             episode_cost=self._episode_cost,
             violating_steps=self._violating_steps,
@@ -486,7 +526,7 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
 
     def scenario(self, i: int) -> Scenario:
         """Robot ``i``'s layout in force, as a :class:`~multigoal_env.scenario.Scenario`."""
-        return self.layouts.scenario(i, name=getattr(self.scenario_source, "name", "custom"))
+        return self._layouts.scenario(i, name=getattr(self.scenario_source, "name", "custom"))
 
     def __repr__(self) -> str:
         return f"MultigoalUnicycleVectorEnv(num_envs={self.num_envs})"

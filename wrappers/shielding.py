@@ -10,8 +10,8 @@ project ships two kinds: the paper's switching supervisor (:class:`wrappers.Supe
   action box, cast to the action space's dtype: :func:`read_nominal`), so that what the shield
   checks is what would happen;
 * refuse, at construction, an environment whose actions pass through a wrapper the shield cannot
-  see, another shield included (:func:`check_shielded_env`): the outer shield would certify an
-  action that the inner one changes;
+  see through, another shield included (:func:`check_shielded_env`): the outer shield would
+  certify an action that the inner one changes, or one step of several that a wrapper takes;
 * report :data:`SHIELD_STEP_KEYS` in ``info`` on every step (arrays of one row per robot for the
   vector shields, with Gymnasium's ``_key`` masks: :func:`add_vector_info`), beside their own keys;
 * count the episode's overridden steps (those whose applied action is the shield's own) in
@@ -25,6 +25,7 @@ nothing of how a shield decides.
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -60,29 +61,92 @@ which it changed the nominal action)."""
 
 
 def check_no_action_transform(env: Any, *, wrapper: str) -> None:
-    """``TypeError`` if an action wrapper stands between the shield and the base environment.
+    """``TypeError`` if a wrapper that the shield cannot see through stands between the shield
+    and the base environment.
 
-    The shield predicts the step that the base environment takes under the action it hands
-    down; a wrapper in between that changes the action (``RescaleAction``, ``ClipAction``, any
+    The shield predicts the one step that the base environment takes under the action it hands
+    down. A wrapper in between that changes the action (``RescaleAction``, ``ClipAction``, any
     ``gymnasium.ActionWrapper``, or another shield: :data:`IS_SHIELD`) would make it certify one
-    action while another is applied.
+    action while another is applied; one that steps the environment more than once, or resets it,
+    within a ``step`` (``RepeatAction``, ``MaxAndSkipObservation``, ``Autoreset``), or steps it
+    within a ``reset``, would apply steps that nobody certified. So every layer in between must
+    take its ``step`` and its ``reset`` from a class known to hand the action down once, unchanged
+    (:func:`_passes_actions_through`: Gymnasium's observation and reward wrappers, its time limit,
+    checkers, statistics, normalisation of rewards, frame stacking and rendering wrappers; SB3's
+    ``Monitor``); any other ``step`` or ``reset`` of its own is refused, naming the layer.
     """
     import gymnasium as gym
 
     layer = env
     while layer is not layer.unwrapped:
+        name = type(layer).__name__
         if getattr(type(layer), IS_SHIELD, False):
             raise TypeError(
-                f"{wrapper} must see the actions its environment applies, but {type(layer).__name__} "
+                f"{wrapper} must see the actions its environment applies, but {name} "
                 "is a shield that changes them on the way down; use one shield per environment"
             )
         if isinstance(layer, (gym.ActionWrapper, gym.vector.VectorActionWrapper)):
             raise TypeError(
-                f"{wrapper} must see the actions its environment applies, but {type(layer).__name__} "
+                f"{wrapper} must see the actions its environment applies, but {name} "
                 "transforms them on the way down; wrap the shield inside it instead, e.g. "
-                f"{type(layer).__name__}({wrapper}(env), ...)"
+                f"{name}({wrapper}(env), ...)"
             )
+        for method in ("step", "reset"):
+            owner = next(k for k in type(layer).__mro__ if method in k.__dict__)
+            known = owner in _passes_actions_through() or _full_name(owner) in _PASSES_ACTIONS_THROUGH
+            if not known:
+                raise TypeError(
+                    f"{wrapper} must see every step its environment takes, but {name} has a "
+                    f"{method}() of its own ({owner.__qualname__}.{method}) that the shield cannot "
+                    "see through: it could change, repeat or skip the step, or step the environment "
+                    f"unseen; wrap the shield inside it instead, e.g. {name}({wrapper}(env), ...)"
+                )
         layer = layer.env
+
+
+_PASSES_ACTIONS_THROUGH = frozenset({"stable_baselines3.common.monitor.Monitor"})
+"""Wrappers of other libraries that hand the action down once, unchanged, and do not step in
+``reset``, by name (not imported for the check): SB3's ``Monitor``, which ``make_vec_env(...,
+wrapper_class=SupervisorWrapper)`` puts under the shield."""
+
+
+def _full_name(cls: type) -> str:
+    return f"{cls.__module__}.{cls.__qualname__}"
+
+
+@functools.cache
+def _passes_actions_through() -> frozenset[type]:
+    """The wrapper classes whose ``step`` hands the action down once, unchanged, and whose
+    ``reset`` does not step (read from Gymnasium's sources): the layers a shield sees through."""
+    import gymnasium as gym
+    from gymnasium import wrappers
+    from gymnasium.wrappers import vector
+
+    return frozenset(
+        {
+            gym.Wrapper,
+            gym.ObservationWrapper,
+            gym.RewardWrapper,
+            wrappers.TimeLimit,
+            wrappers.OrderEnforcing,
+            wrappers.PassiveEnvChecker,
+            wrappers.RecordEpisodeStatistics,
+            wrappers.NormalizeReward,
+            wrappers.FrameStackObservation,
+            wrappers.TimeAwareObservation,
+            wrappers.HumanRendering,
+            wrappers.RecordVideo,
+            wrappers.RenderCollection,
+            gym.vector.VectorWrapper,
+            gym.vector.VectorObservationWrapper,
+            gym.vector.VectorRewardWrapper,
+            vector.VectorizeTransformObservation,
+            vector.RecordEpisodeStatistics,
+            vector.NormalizeReward,
+            vector.RecordVideo,
+            vector.HumanRendering,
+        }
+    )
 
 
 def check_shielded_env(env: Any, base_type: type, *, wrapper: str) -> Any:

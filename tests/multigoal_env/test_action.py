@@ -47,3 +47,9 @@ def test_scale_is_elementwise_and_the_space_is_the_unit_box():
     assert space.shape == (2,) and space.dtype == np.float32
     np.testing.assert_array_equal(space.low, [-1.0, -1.0])
     np.testing.assert_array_equal(space.high, [1.0, 1.0])
+
+
+@pytest.mark.parametrize("action", [[10**400, 0.0], (0, -(10**309))])
+def test_an_int_no_float_holds_is_refused_as_not_finite(action):
+    with pytest.raises(ValueError, match=re.escape("Expected `action` to be 2 finite numbers, actually:")):
+        read_action(action)

@@ -5,6 +5,7 @@ import inspect
 import math
 import re
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -154,3 +155,18 @@ def test_the_largest_valid_products_step_finitely():
     env.reset(seed=0)
     obs, reward, *_ = env.step(np.ones(2, np.float32))
     assert np.isfinite(obs).all() and np.isfinite(reward)
+
+
+@pytest.mark.parametrize(
+    "make", [MultigoalUnicycleEnv, lambda: MultigoalUnicycleVectorEnv(2)], ids=["single", "vector"]
+)
+def test_the_config_is_fixed_at_construction(make):
+    # A shield's certificate is built from dt, the action scaling and the disturbance: a config
+    # replaced behind it (0.05 s certified, 0.3 s applied) let it certify steps that violated.
+    env = make()
+    config = env.config
+    with pytest.raises(AttributeError, match=re.escape(".config is fixed at construction")):
+        env.config = dataclasses.replace(config, dt=0.3)
+    assert env.config is config and env.dt == 0.05
+    with pytest.raises(AttributeError, match=re.escape(".config is fixed at construction")):
+        gym.make("MultigoalUnicycle-v0").set_wrapper_attr("config", dataclasses.replace(config, dt=0.3))

@@ -363,3 +363,15 @@ def test_missing_pygame_says_what_to_install(monkeypatch):
     env.reset(seed=0)
     with pytest.raises(DependencyNotInstalled, match=re.escape('pip install "multigoal-unicycle[render]"')):
         env.render()
+
+
+def test_the_scenario_in_force_is_drawn_at_reset_not_assigned():
+    # A scenario assigned mid-episode left the outputs (and a shield's sets) of the old one.
+    env = MultigoalUnicycleEnv()
+    env.reset(seed=0)
+    drawn = env.scenario
+    with pytest.raises(
+        AttributeError, match=re.escape("scenario is drawn from the scenario source at each reset")
+    ):
+        env.scenario = Scenario(obstacles=())
+    assert env.scenario is drawn

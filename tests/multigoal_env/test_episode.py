@@ -68,6 +68,10 @@ def test_a_given_state_is_copied():
             {"state": (1.0, math.inf, 0.0)},
             'Expected `options["state"]` to be finite, actually: (1.0, inf, 0.0)',
         ),
+        (  # an int no float holds: the same error, not NumPy's OverflowError
+            {"state": (10**400, 0.0, 0.0)},
+            'Expected `options["state"]` to be (x, y, theta), of shape (3,), actually: (1000',
+        ),
     ],
 )
 def test_single_reset_option_messages(options, message):

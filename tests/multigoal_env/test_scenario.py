@@ -193,6 +193,7 @@ def test_start_region_entirely_inside_a_disk_is_reported():
         ((0.0, math.nan, 0.0), "Expected `state` to be finite"),
         ((1.0, 2.0), "Expected `state` to be (x, y, theta)"),
         ("abc", "Expected `state` to be (x, y, theta)"),
+        ((10**400, 0.0, 0.0), "Expected `state` to be (x, y, theta)"),  # no float holds it
     ],
 )
 def test_check_state(state, message):

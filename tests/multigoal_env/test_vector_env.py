@@ -157,6 +157,7 @@ def test_clutter_layouts_are_valid_and_redrawn_on_autoreset():
             "Expected `actions` to be finite, actually: row 1 is [nan, 0.0]",
         ),
         ("go", "Expected `actions` to be finite numbers of shape (2, 2)"),
+        ([[10**400, 0], [0, 0]], "Expected `actions` to be finite numbers of shape (2, 2)"),  # no float
         # What the single env refuses, the vector env refuses: no cast of bools, no dropped
         # imaginary parts.
         (np.ones((2, 2), dtype=bool), "Expected `actions` of a numeric dtype, shape (2, 2), actually"),
@@ -312,3 +313,32 @@ def test_a_validated_step_is_the_step_of_the_read_actions():
             np.testing.assert_array_equal(a, b)
         np.testing.assert_array_equal(twins[0].states, twins[1].states)
         np.testing.assert_array_equal(plain[4]["episode_safety"]["cost"], fast[4]["episode_safety"]["cost"])
+
+
+def test_what_the_shields_read_is_read_only():
+    # The state, the layouts, the step counts and the outputs are views the caller cannot write
+    # through: a state written behind the env's back left outputs (and a shield's shortcut on a
+    # large clearance) of another state, and one full-speed step was certified into the disk.
+    env = MultigoalUnicycleVectorEnv(3, scenario="clutter")
+    env.reset(seed=0)
+    before = env.states.copy()
+    for array in (
+        env.states,
+        env.steps,
+        env.layouts.goals,
+        env.layouts.centers,
+        env.layouts.safety_distances,
+        env.layouts.release_distances,
+        *env.outputs,
+    ):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 0.0
+    with pytest.raises(AttributeError, match=re.escape("put robots somewhere with reset(options=")):
+        env.states = np.zeros((3, 3))
+    # The views follow the env: after a step (and over new obstacle slots) they are current.
+    env.step(np.ones((3, 2)))
+    assert not np.array_equal(env.states, before)
+    np.testing.assert_array_equal(env.steps, [1, 1, 1])
+    np.testing.assert_array_equal(env.outputs.clearance, env._outputs.clearance)
+    env.reset(seed=5)
+    np.testing.assert_array_equal(env.layouts.centers, env._layouts.centers)
