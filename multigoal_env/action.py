@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from multigoal_env.validation import positive
+from multigoal_env.validation import as_real_array, positive
 
 __all__ = ["DEFAULT_MAX_SPEED", "DEFAULT_MAX_TURN_RATE", "ActionScaling", "make_action_space", "read_action"]
 
@@ -35,7 +35,7 @@ def read_action(action: Any, *, name: str = "action") -> tuple[float, float]:
     """``action`` as two finite floats, clipped to ``[-1, 1]``, or ``ValueError``."""
     if type(action) is not np.ndarray:
         try:
-            action = np.asarray(action, dtype=np.float64)
+            action = as_real_array(action)
         except (TypeError, ValueError, OverflowError):
             raise ValueError(f"Expected `{name}` to be 2 finite numbers, actually: {action!r}") from None
     if action.shape != (2,) or action.dtype.kind not in "fiu":

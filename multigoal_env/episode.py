@@ -18,6 +18,7 @@ from gymnasium.error import ResetNeeded
 
 from multigoal_env.outputs import SafetyOutputs
 from multigoal_env.task import Task
+from multigoal_env.validation import as_real_array
 
 __all__ = [
     "EPISODE_SAFETY_KEYS",
@@ -123,7 +124,7 @@ def read_reset_options(options: Any, *, num_envs: int | None = None) -> ResetOpt
 def _read_state(value: Any, shape: tuple[int, ...]) -> np.ndarray:
     what = "(x, y, theta)" if len(shape) == 1 else "one (x, y, theta) per robot reset"
     try:
-        array = np.array(value, dtype=np.float64)
+        array = as_real_array(value)
     except (TypeError, ValueError, OverflowError):
         array = None
     if array is None or array.shape != shape:

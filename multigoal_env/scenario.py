@@ -21,7 +21,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from multigoal_env.validation import is_real
+from multigoal_env.validation import as_real_array, is_real
 
 __all__ = [
     "FAR",
@@ -221,7 +221,7 @@ class Scenario:
     def check_state(self, state: Any, *, name: str = "state") -> np.ndarray:
         """``state`` as a float array ``(x, y, θ)``, if finite and outside every safety disk."""
         try:
-            array = np.array(state, dtype=np.float64)
+            array = as_real_array(state)
         except (TypeError, ValueError, OverflowError):
             array = None
         if array is None or array.shape != (3,):

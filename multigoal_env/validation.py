@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["is_real", "non_negative", "positive", "positive_int"]
+__all__ = ["as_real_array", "is_real", "non_negative", "positive", "positive_int"]
 
 
 def is_real(value: Any) -> bool:
@@ -36,3 +36,14 @@ def positive_int(name: str, value: Any) -> int:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 1:
         raise ValueError(f"Expected `{name}` to be a positive integer, actually: {value!r}")
     return int(value)
+
+
+def as_real_array(value: Any) -> np.ndarray:
+    """``value`` (numbers in a list, a tuple, nested) as a new float64 array; ``TypeError`` if its
+    entries are bools, strings or complex numbers, which ``np.array(value, dtype=float)`` would
+    cast or parse (``True`` as 1.0, ``"1"`` as 1.0) where an array of those kinds is refused;
+    ``ValueError`` for a ragged nesting, ``OverflowError`` for an int no float holds."""
+    raw = np.asarray(value)
+    if raw.dtype.kind in "bUSc":
+        raise TypeError(f"entries of kind {raw.dtype.kind!r}")
+    return raw.astype(np.float64)

@@ -38,7 +38,7 @@ from multigoal_env.scenario import (
     ScenarioSource,
     sample_starts,
 )
-from multigoal_env.validation import positive_int
+from multigoal_env.validation import as_real_array, positive_int
 
 __all__ = ["MultigoalUnicycleVectorEnv"]
 
@@ -411,7 +411,10 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
                 f"{actions.shape}, dtype {actions.dtype}"
             )
         try:
-            array = np.asarray(actions, dtype=np.float64)
+            if isinstance(actions, np.ndarray):
+                array = np.asarray(actions, dtype=np.float64)
+            else:
+                array = as_real_array(actions)  # lists: no bools, strings or complex numbers cast
         except (TypeError, ValueError, OverflowError):
             raise ValueError(
                 f"Expected `actions` to be finite numbers of shape ({self.num_envs}, 2), "

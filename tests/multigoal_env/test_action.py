@@ -49,7 +49,12 @@ def test_scale_is_elementwise_and_the_space_is_the_unit_box():
     np.testing.assert_array_equal(space.high, [1.0, 1.0])
 
 
-@pytest.mark.parametrize("action", [[10**400, 0.0], (0, -(10**309))])
-def test_an_int_no_float_holds_is_refused_as_not_finite(action):
+@pytest.mark.parametrize(
+    "action",
+    [[10**400, 0.0], (0, -(10**309)), ["1", "0"], [True, False], [1j, 0j]],
+    ids=["huge int", "huge negative int", "strings", "bools", "complex"],
+)
+def test_entries_that_are_not_real_numbers_are_refused_not_cast(action):
+    # A bool or complex array is refused; a list of them (or of strings NumPy would parse) too.
     with pytest.raises(ValueError, match=re.escape("Expected `action` to be 2 finite numbers, actually:")):
         read_action(action)

@@ -72,6 +72,10 @@ def test_a_given_state_is_copied():
             {"state": (10**400, 0.0, 0.0)},
             'Expected `options["state"]` to be (x, y, theta), of shape (3,), actually: (1000',
         ),
+        (
+            {"state": (True, True, False)},
+            'Expected `options["state"]` to be (x, y, theta), of shape (3,), actually: (True, True, False)',
+        ),
     ],
 )
 def test_single_reset_option_messages(options, message):

@@ -194,6 +194,7 @@ def test_start_region_entirely_inside_a_disk_is_reported():
         ((1.0, 2.0), "Expected `state` to be (x, y, theta)"),
         ("abc", "Expected `state` to be (x, y, theta)"),
         ((10**400, 0.0, 0.0), "Expected `state` to be (x, y, theta)"),  # no float holds it
+        ((True, True, False), "Expected `state` to be (x, y, theta)"),  # bools are not positions
     ],
 )
 def test_check_state(state, message):

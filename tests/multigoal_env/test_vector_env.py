@@ -158,6 +158,8 @@ def test_clutter_layouts_are_valid_and_redrawn_on_autoreset():
         ),
         ("go", "Expected `actions` to be finite numbers of shape (2, 2)"),
         ([[10**400, 0], [0, 0]], "Expected `actions` to be finite numbers of shape (2, 2)"),  # no float
+        ([["1", "0"], ["0", "0"]], "Expected `actions` to be finite numbers of shape (2, 2)"),
+        ([[True, False], [False, True]], "Expected `actions` to be finite numbers of shape (2, 2)"),
         # What the single env refuses, the vector env refuses: no cast of bools, no dropped
         # imaginary parts.
         (np.ones((2, 2), dtype=bool), "Expected `actions` of a numeric dtype, shape (2, 2), actually"),
