@@ -96,13 +96,40 @@ from multigoal_env.mathops import ARRAY, SCALAR, Ops
 from multigoal_env.reach import path_clearance, path_clearance_batch
 from multigoal_env.validation import is_real, non_negative, positive
 
-__all__ = ["DRIVE_ANGLE", "DisturbanceBound", "StepCertificate", "resolve_bound"]
+__all__ = ["DRIVE_ANGLE", "DisturbanceBound", "StepCertificate", "resolve_bound", "rounding_allowance"]
 
 DRIVE_ANGLE = math.pi / 8
 """[rad] :math:`φ_d`: the fallback drives once its heading axis is this close to the normal."""
 
 _TINY = 1e-12
 _HALF_PI = 0.5 * math.pi
+
+ROUNDING_ULPS = 64.0
+"""How many units in the last place of the arena's coordinates :func:`rounding_allowance` allows."""
+
+
+def rounding_allowance(centers: np.ndarray, rho: np.ndarray) -> np.ndarray:
+    r"""[m] Per layout, what the slack of a certified step must exceed for the environment's own
+    arithmetic, in absolute coordinates, to count it outside every safety disk.
+
+    The environment moves the robot in absolute coordinates, where a position :math:`p` rounds by
+    up to an ulp of :math:`|p|` (:math:`2.2\cdot 10^{-16}|p|`); the certificate's exact slack is
+    computed apart from it. Near the origin both agree to picometres, but an arena at
+    :math:`10^5` m rounds positions by :math:`1.5\cdot 10^{-11}` m: a step certified with a
+    slack of :math:`10^{-12}` was then counted as a violation, :math:`2\cdot 10^{-12}` m deep
+    (a red-team search found 136 of 2,614 such steps at :math:`10^5` m, up to
+    :math:`6\cdot 10^{-10}` m deep at :math:`10^7` m). The slack can be small only where the
+    step passes near a safety disk, where :math:`|p| \le |c_k|_1 + ρ_k` plus a step, so the
+    allowance is :data:`ROUNDING_ULPS` ulps of :math:`\max_k (|c_k|_1 + ρ_k) + 1` m: about
+    :math:`2\cdot 10^{-14}` m on the paper scenario, :math:`1.4\cdot 10^{-9}` m at
+    :math:`10^5` m.
+
+    :param centers: ``(n, m, 2)`` obstacle centres (padding slots, with ``ρ = 0``, are left out).
+    :param rho: ``(n, m)`` safety distances.
+    """
+    size = np.abs(centers[..., 0]) + np.abs(centers[..., 1]) + rho
+    scale = np.max(np.where(rho > 0.0, size, 0.0), axis=-1, initial=0.0) + 1.0
+    return ROUNDING_ULPS * np.finfo(np.float64).eps * scale
 
 
 @dataclass(frozen=True)

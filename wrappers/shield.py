@@ -46,7 +46,7 @@ from multigoal_env.dynamics import flow
 from multigoal_env.mathops import ARRAY, SCALAR, ops_for
 from multigoal_env.scenario import LayoutBatch
 from multigoal_env.validation import non_negative
-from wrappers.certificate import StepCertificate, resolve_bound
+from wrappers.certificate import StepCertificate, resolve_bound, rounding_allowance
 from wrappers.shielding import SHIELD_STEP_KEYS, read_nominal, read_nominal_batch
 from wrappers.supervisor import NOMINAL, SAFE, releases, transition
 
@@ -65,10 +65,12 @@ __all__ = [
 ]
 
 CERTIFIED_SLACK = 1e-12
-"""[m] A step is certified when its slack is at least this: the certificate and the environment
-compute the step's path with the same closed form, and its end points to a few ulps, so that a
-certified step is never counted as a violation. (Without speed disturbance a step with ``v = 0``
-is certified whatever its slack: the robot does not move.)"""
+"""[m] A step is certified when its slack, less the layout's
+:func:`~wrappers.certificate.rounding_allowance`, is at least this: the certificate and the
+environment compute the step's path with the same closed form, and its end points to a few ulps
+of the arena's coordinates, so that a certified step is never counted as a violation. (Without
+speed disturbance a step with ``v = 0`` is certified whatever its slack: the robot does not
+move.)"""
 
 _LEVELS = (-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0)
 SEARCH_ACTIONS = np.array(
@@ -268,28 +270,31 @@ class SinglePlant:
         holds = getattr(controller, "holds", None)
         self.holds = holds if callable(holds) else None
         """The safe controller's optional ``holds``, or None (eq. (9)'s release)."""
-        self._view: tuple[Any, Any, float, float] = (None, None, 0.0, math.inf)
-        # (the scenario in force, the one the safe controller sees, the growth between them, and
-        # the scenario's smallest safety distance)
+        self._view: tuple[Any, Any, float, float, float] = (None, None, 0.0, math.inf, 0.0)
+        # (the scenario in force, the one the safe controller sees, the growth between them, the
+        # scenario's smallest safety distance, and its rounding allowance)
 
     def zeros(self, dtype: type = float) -> Any:
         return dtype(0)
 
-    def _safe_view(self) -> tuple[Any, Any, float, float]:
-        """The scenario in force, as the safe controller sees it, the growth [m], and the
-        scenario's smallest safety distance [m] (``inf`` without obstacles); cached."""
+    def _safe_view(self) -> tuple[Any, Any, float, float, float]:
+        """The scenario in force, as the safe controller sees it, the growth [m], the scenario's
+        smallest safety distance [m] (``inf`` without obstacles), and its rounding allowance [m]
+        (:func:`~wrappers.certificate.rounding_allowance`); cached."""
         scenario = self.base.scenario
         view = self._view
         if view[0] is not scenario:
             if self.certify:
                 self.certificate.check_safety_distances(scenario.safety_distances, where="the scenario")
-            layouts, growth = _grown(LayoutBatch.from_scenarios([scenario]), self.certificate, self.certify)
+            batch = LayoutBatch.from_scenarios([scenario])
+            layouts, growth = _grown(batch, self.certificate, self.certify)
             smallest = min((row[2] for row in scenario.rows), default=math.inf)
+            rounding = float(rounding_allowance(batch.centers, batch.safety_distances)[0])
             if growth[0] > 0.0:
                 safe = layouts.scenario(0, start=scenario.start, name=scenario.name)
-                view = (scenario, safe, float(growth[0]), smallest)
+                view = (scenario, safe, float(growth[0]), smallest, rounding)
             else:
-                view = (scenario, scenario, 0.0, smallest)
+                view = (scenario, scenario, 0.0, smallest, rounding)
             self._view = view
         return view
 
@@ -345,10 +350,11 @@ class SinglePlant:
         certificate = self.certificate
         if certificate.stop_is_safe and v == 0.0:  # standing: the robot stays where it is
             return True
-        if certificate.slack_lower_bound(clearance, v, self.smallest_rho) >= CERTIFIED_SLACK:
+        _, _, _, smallest, rounding = self._safe_view()
+        if certificate.slack_lower_bound(clearance, v, smallest) - rounding >= CERTIFIED_SLACK:
             return True
         base = self.base
-        return certificate.slack(base.state, v, omega, base.scenario.rows) >= CERTIFIED_SLACK
+        return certificate.slack(base.state, v, omega, base.scenario.rows) - rounding >= CERTIFIED_SLACK
 
     def rejects(self, nominal: np.ndarray, clearance: float, decides: bool = True) -> bool:
         """Whether the step under ``nominal`` fails the certificate (checked only if it ``decides``:
@@ -404,11 +410,11 @@ class SinglePlant:
         return SEARCH_ACTIONS[best].astype(self.dtype), slacks[best] >= CERTIFIED_SLACK, True
 
     def _slack_of(self, action: np.ndarray, rows: Any) -> float:
+        """The slack of the step under ``action``, less the rounding allowance."""
         a0, a1 = action.tolist()
         scaling = self.scaling
-        return self.certificate.slack(
-            self.base.state, a0 * scaling.max_speed, a1 * scaling.max_turn_rate, rows
-        )
+        v, omega = a0 * scaling.max_speed, a1 * scaling.max_turn_rate
+        return self.certificate.slack(self.base.state, v, omega, rows) - self._safe_view()[4]
 
 
 class BatchPlant:
@@ -432,6 +438,9 @@ class BatchPlant:
         self._growth: np.ndarray | None = None
         """Per robot, the growth of its obstacles for the safe controller [m]; None for none."""
         self._safe_layouts: Any = None
+        layouts = base.layouts
+        self._rounding = rounding_allowance(layouts.centers, layouts.safety_distances)
+        """Per robot, its layout's :func:`~wrappers.certificate.rounding_allowance` [m]."""
 
     def zeros(self, dtype: type = float) -> np.ndarray:
         return np.zeros(self.base.num_envs, dtype=dtype)
@@ -449,11 +458,19 @@ class BatchPlant:
 
     def refresh(self, starting: np.ndarray) -> None:
         """Grow the layouts again for the robots that start an episode (and may have new ones):
-        only theirs, unless the obstacle slots changed (then every robot's)."""
-        if not self.certify or self.certificate.bound.zero or not np.any(starting):
+        only theirs, unless the obstacle slots changed (then every robot's); and their rounding
+        allowances."""
+        if not self.certify or not np.any(starting):
             return
         base = self.base
         rows = np.flatnonzero(starting)
+        layouts = base.layouts
+        if len(rows) == base.num_envs:
+            self._rounding = rounding_allowance(layouts.centers, layouts.safety_distances)
+        else:
+            self._rounding[rows] = rounding_allowance(layouts.centers[rows], layouts.safety_distances[rows])
+        if self.certificate.bound.zero:
+            return
         self.certificate.check_safety_distances(base.layouts.safety_distances[rows], where="the layouts")
         safe = self._safe_layouts
         if (
@@ -501,14 +518,16 @@ class BatchPlant:
         return read_nominal_batch(self.base, actions)
 
     def _slack(self, rows: np.ndarray, actions: np.ndarray, layouts: Any) -> np.ndarray:
-        """The certificate's slack for ``rows`` (whose layouts are ``layouts``) under ``actions``."""
+        """The certificate's slack for ``rows`` (whose layouts are ``layouts``) under ``actions``,
+        less their rounding allowances."""
         wide = actions.astype(np.float64)
-        return self.certificate.slack_batch(
+        slack = self.certificate.slack_batch(
             self.base.states[rows],
             wide[:, 0] * self.scaling.max_speed,
             wide[:, 1] * self.scaling.max_turn_rate,
             layouts,
         )
+        return slack - self._rounding[rows]
 
     def _rejects(
         self,
@@ -530,7 +549,7 @@ class BatchPlant:
         if self.certificate.robust:
             rho = layouts.safety_distances
             smallest = np.min(np.where(rho > 0.0, rho, np.inf), axis=1, initial=np.inf)
-        bound = self.certificate.slack_lower_bound(clearance, v, smallest)
+        bound = self.certificate.slack_lower_bound(clearance, v, smallest) - self._rounding[rows]
         rejected = ~(bound >= CERTIFIED_SLACK)  # (a NaN bound is rejected)
         if among is not None:
             rejected &= among

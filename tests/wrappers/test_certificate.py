@@ -10,7 +10,14 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import multigoal_env  # noqa: F401  (registers the ids)
-from multigoal_env import MultigoalUnicycleEnv, Obstacle, Scenario, UniformDisturbance, paper_scenario
+from multigoal_env import (
+    MultigoalUnicycleEnv,
+    MultigoalUnicycleVectorEnv,
+    Obstacle,
+    Scenario,
+    UniformDisturbance,
+    paper_scenario,
+)
 from multigoal_env.dynamics import flow
 from wrappers import SupervisorWrapper, VectorSupervisorWrapper
 from wrappers.certificate import DisturbanceBound, StepCertificate, resolve_bound
@@ -217,3 +224,75 @@ def test_a_layout_below_the_certifiable_safety_distance_is_refused_at_constructi
     # The paper's reactive rule certifies nothing; the nominal model needs no turn authority.
     SupervisorWrapper(MultigoalUnicycleEnv(scenario=thin, disturbance=disturbance), trigger="reactive")
     SupervisorWrapper(MultigoalUnicycleEnv(scenario=thin, disturbance=disturbance), disturbance_bound=0)
+
+
+def _edge_actions(cert, scenario, rng, count):
+    """Starts just outside the paper-sized obstacle of ``scenario``, heading at it, and float32
+    nominal actions whose certificate slack lies just above the old threshold (1e-12 to 3e-11 m):
+    steps that end a hair outside the safety circle, as the certificate computes them."""
+    ((cx, cy, rho, _),) = scenario.rows
+    found = []
+    while len(found) < count:
+        bearing, d0 = rng.uniform(0, 2 * math.pi), rng.uniform(0.56, 0.6)
+        state = (
+            cx + d0 * math.cos(bearing),
+            cy + d0 * math.sin(bearing),
+            bearing + math.pi + rng.uniform(-0.05, 0.05),
+        )
+
+        def slack(a0, a1, state=state):
+            return cert.slack(state, float(a0) * 3.0, float(a1) * 6 * math.pi, scenario.rows)
+
+        lo, hi = np.float32(0.0), np.float32(1.0)
+        if slack(hi, 0.0) >= 0:
+            continue
+        for _ in range(60):  # the speed at which the straight step lands on the circle
+            mid = np.float32(0.5 * (float(lo) + float(hi)))
+            if mid in (lo, hi):
+                break
+            lo, hi = (mid, hi) if slack(mid, 0.0) >= 0 else (lo, mid)
+        for a1 in np.float32(np.geomspace(1e-9, 3e-3, 120)):  # a hair of turn lifts it off
+            for a0 in (hi, lo):
+                for sign in (1, -1):
+                    if 1e-12 <= slack(a0, sign * a1) <= 3e-11:
+                        found.append((state, np.array([a0, sign * a1], dtype=np.float32)))
+                        break
+                else:
+                    continue
+                break
+            else:
+                continue
+            break
+    return found
+
+
+@pytest.mark.parametrize("offset", [1e5, 1e7])
+def test_a_certified_step_is_not_a_violation_in_an_arena_far_from_the_origin(offset):
+    # The env moves the robot in absolute coordinates, rounding positions by an ulp of |p| (1.5e-11
+    # m at 1e5 m): with a fixed 1e-12 m threshold, steps certified by a hair were counted as
+    # violations 2e-12 m deep (136 of 2,614 at 1e5 m, up to 6e-10 m deep at 1e7 m). The threshold
+    # now grows with the arena's coordinates (rounding_allowance): none is, single or batched.
+    obstacle = Obstacle((offset + 0.5, offset + 0.5), 0.5, 0.55)
+    scenario = Scenario(obstacles=(obstacle,), goal=(offset - 2.0, offset - 2.0), start=None, name="far")
+    env = SupervisorWrapper(MultigoalUnicycleEnv(scenario=scenario))
+    vector = VectorSupervisorWrapper(MultigoalUnicycleVectorEnv(1, scenario=scenario))
+    cert = env.core.plant.certificate
+    cases = _edge_actions(cert, scenario, np.random.default_rng(0), 25)
+    for state, action in cases:
+        env.reset(options={"state": state})
+        vector.reset(options={"state": [state]})
+        _, _, _, _, info = env.step(action)
+        assert info["cost"] == 0.0 and info["violation_depth"] == 0.0, (state, action, info["clearance"])
+        _, _, _, _, batch = vector.step(action[None])
+        assert batch["cost"][0] == 0.0 and batch["violation_depth"][0] == 0.0, (state, action)
+
+
+def test_the_rounding_allowance_grows_with_the_arena():
+    from wrappers.certificate import rounding_allowance
+
+    centers = np.array([[[0.5, 0.5], [1e9, 1e9]], [[1e5, -1e5], [0.0, 0.0]]])
+    rho = np.array([[0.5, 0.0], [0.5, 0.3]])  # the first layout's second slot is padding
+    allowance = rounding_allowance(centers, rho)
+    eps = np.finfo(np.float64).eps
+    np.testing.assert_allclose(allowance, [64 * eps * 2.5, 64 * eps * (2e5 + 1.5)])
+    assert allowance[0] < 1e-13 and 1e-9 < allowance[1] < 1e-8
