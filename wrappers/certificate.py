@@ -53,19 +53,51 @@ signed axis error), and drives along it, away from the obstacle, at :math:`V_f` 
 :math:`V(s) = |p - c| - ρ - M(φ)` for that obstacle:
 
 * *turning* (:math:`φ > φ_d`, :math:`v = 0`): the robot moves by at most :math:`D_v dt`, so the
-  clearance falls by at most :math:`D_v dt`; the axis error falls by at least :math:`Ω dt` (the
-  turn, less the disturbance, less the normal's rotation over a move of :math:`D_v dt`), so
+  clearance falls by at most :math:`D_v dt`. While the turn is saturated (:math:`φ \ge ω_{\max}
+  dt`, the fallback turning at :math:`ω_{\max}`) the axis error falls by at least :math:`Ω dt`
+  (the turn, less the disturbance, less the normal's rotation over a move of :math:`D_v dt`), so
   :math:`M` falls by at least :math:`D_v dt`: :math:`V` does not decrease. The path stays within
-  :math:`D_v dt` of :math:`p`, and :math:`M \ge M_0 \ge D_v dt`: (C1) holds.
+  :math:`D_v dt` of :math:`p`, and :math:`M \ge M_0 \ge D_v dt`: (C1) holds. *Not* so once the
+  turn ends within the step (:math:`φ < ω_{\max} dt`: the fallback does not overshoot): the
+  error then falls only to the disturbance's :math:`D_ω dt` and the normal's rotation, :math:`M`
+  by :math:`D_v/Ω` times what is left of :math:`φ`, which can be less than the :math:`D_v dt`
+  the disturbance takes from the clearance; on the edge :math:`V = 0` the fallback and standing
+  still can then both fail (C2) (a red-team search found it at ``dt = 0.05``, :math:`D = 0.5`,
+  :math:`φ = 0.6`: slacks -0.0098 and -0.0271 m), and the argument needs another action there.
 * *driving* (:math:`φ \le φ_d`): the speed :math:`V_f + d_v \ge v_{\max} - D_v > 0` has a fixed
   sign, and the direction of motion is within :math:`φ_d + D_ω dt` plus the normal's rotation of
   :math:`n`, so the distance to :math:`c` grows along the whole step; (C1) holds since
   :math:`M_0 \ge r`. (C2) then holds when the clearance gained over the step,
   :math:`\ge (V_f - D_v)\,dt \cos(φ_d + D_ω dt + \text{rotation})`, outweighs the growth of
   :math:`M` by the slope times the heading error the step can leave: true when the step is short
-  against the obstacle (small :math:`dt` or :math:`D`), *not* proven in general. Where it fails
-  the shield still applies only certified actions when it has one (the fallback, then standing
-  still), and otherwise applies the fallback and reports ``info["certified"] = False``.
+  against the obstacle (small :math:`dt` or :math:`D`), *not* proven in general.
+
+Where the fallback's step is not certified, the shield tries standing still, then every action of
+:data:`SEARCH_ACTIONS` for the one of largest slack; if none is certified it applies that one and
+reports ``info["certified"] = False``.
+
+What is checked at construction
+-------------------------------
+Since the argument above does not cover every state, the shields check, at construction (and at a
+reset that draws a safety distance outside the range checked so far), that a certified action
+exists where the argument needs one: :meth:`StepCertificate.check_recoverable` evaluates the
+fallback, standing still and :data:`SEARCH_ACTIONS` at the states of the edge of the recoverable
+set, :math:`|p - c| - ρ = M(φ)`, and a few tube radii beyond it, at 181 headings from the
+outward normal to the inward direction, for the least and the largest safety distance of the
+layout (or of the range a scenario source declares). The certificate depends on the state only
+through the distance to the obstacle and the heading from its normal, so these few hundred states
+stand for every state on that edge; between the sampled headings, and between the two safety
+distances, the verdict is assumed (in every sweep at ``dt <= 0.2`` it changed monotonically
+with :math:`ρ`; at ``dt >= 0.5`` large safety distances can fail where small pass, hence both
+ends). Where some state has no certified action the shield refuses the bound with a
+``ValueError`` that names it, the state, and about the largest multiple of it that passes:
+``dt = 1``, :math:`D = (1.9, 1.9)` on the paper scenario (where a red-team run had the fallback
+step into the disk 0.025 m deep) passes only at about 0.32 of it; ``dt = 0.05``,
+:math:`D = (1, 15)` at about 0.72. Every bound the tests and benchmarks declare (up to 1 at
+``dt`` up to 0.2, on obstacles of ρ from 0.2 to 0.5 m) passes; smaller obstacles fail sooner (at
+``dt = 0.05`` under :math:`D = 0.75`, ρ = 0.05 m does, just above
+:meth:`StepCertificate.smallest_safety_distance`). This is a sampled check of one obstacle, not a
+proof.
 
 At :math:`D_v = 0`, :math:`M \equiv 0`, and standing still is certified in every safe state (a
 stopped unicycle stays put): the shield then always has a certified action, and every applied step
@@ -96,13 +128,44 @@ from multigoal_env.mathops import ARRAY, SCALAR, Ops
 from multigoal_env.reach import path_clearance, path_clearance_batch
 from multigoal_env.validation import is_real, non_negative, positive
 
-__all__ = ["DRIVE_ANGLE", "DisturbanceBound", "StepCertificate", "resolve_bound", "rounding_allowance"]
+__all__ = [
+    "DRIVE_ANGLE",
+    "SEARCH_ACTIONS",
+    "DisturbanceBound",
+    "StepCertificate",
+    "resolve_bound",
+    "rounding_allowance",
+]
 
 DRIVE_ANGLE = math.pi / 8
 """[rad] :math:`φ_d`: the fallback drives once its heading axis is this close to the normal."""
 
 _TINY = 1e-12
 _HALF_PI = 0.5 * math.pi
+
+_LEVELS = (-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0)
+SEARCH_ACTIONS = np.array(
+    [(a0, a1) for a0 in _LEVELS for a1 in (-1.0, -0.5, 0.0, 0.5, 1.0)], dtype=np.float32
+)
+"""The normalised actions the shield searches, for the one of largest certificate slack, in the
+states where neither the safe controller's action, the fallback nor standing still is certified
+(``info["certified"]`` tells whether the one found passes); :meth:`StepCertificate.check_recoverable`
+asks the same of them."""
+
+RECOVERY_HEADINGS = 181
+"""Headings (from the outward normal, 0 to π) at which :meth:`StepCertificate.unrecoverable_state`
+looks for a certified action."""
+
+RECOVERY_DEPTHS = (0.0, 0.5, 1.0, 2.0)
+"""Clearances beyond the edge of the recoverable set at which it looks, in tube radii
+:math:`r(v_{\\max})`."""
+
+_RECOVERY_SLACK = 1e-9
+"""[m] The slack an action must have there to count as certified (above the shield's own
+threshold and rounding allowance)."""
+
+_RECOVERY: dict[tuple[float, ...], tuple[float, float] | None] = {}
+"""What :meth:`StepCertificate.unrecoverable_state` found, by plant, bound and safety distance."""
 
 ROUNDING_ULPS = 64.0
 """How many units in the last place of the arena's coordinates :func:`rounding_allowance` allows."""
@@ -245,6 +308,8 @@ class StepCertificate:
         """:math:`D_v\\,dt` [m], the tube radius at rest (:meth:`_reach`)."""
         self._lower_rate = self.dt + self._turn_reach
         """[s] The lower bound's loss per unit speed: the path's :math:`|v|\\,dt` and the tube's."""
+        self._recoverable_range: tuple[float, float] | None = None
+        """The safety distances :meth:`check_recoverable` has passed, ``(least, largest)``."""
 
     def __repr__(self) -> str:
         b = self.bound
@@ -302,6 +367,112 @@ class StepCertificate:
                 "obstacle's normal faster than the robot can turn away, and no action can be "
                 "certified near it)"
             )
+        self.check_recoverable(rho, where=where)
+
+    def unrecoverable_state(self, rho: float) -> tuple[float, float] | None:
+        """A state near an obstacle of safety distance ``rho`` from which no action the shield
+        tries (the fallback, standing still, :data:`SEARCH_ACTIONS`) is certified, as
+        ``(clearance [m], heading from the outward normal [rad])``; None if there is none.
+
+        The states are those of the edge of the recoverable set, :math:`|p - c| - ρ = M(φ)`, and
+        a few tube radii beyond it (:data:`RECOVERY_DEPTHS`), at :data:`RECOVERY_HEADINGS`
+        headings from the outward normal round to the inward direction: every state a certified
+        step can leave the robot in lies on or beyond that edge (by (C2)), and the certificate is
+        invariant under rotations and translations, and under the reflection about the normal. A
+        sampled check, cached (the module notes: *What is checked at construction*). None without
+        speed disturbance, where standing still is certified everywhere.
+        """
+        if self.stop_is_safe:
+            return None
+        b = self.bound
+        key = (self.dt, self.max_speed, self.max_turn_rate, b.speed, b.turn_rate, float(rho))
+        if key not in _RECOVERY:
+            _RECOVERY[key] = self._search_unrecoverable(float(rho))
+        return _RECOVERY[key]
+
+    def _search_unrecoverable(self, rho: float) -> tuple[float, float] | None:
+        from multigoal_env.scenario import LayoutBatch
+
+        heading = np.linspace(0.0, math.pi, RECOVERY_HEADINGS)
+        axis = np.minimum(heading, math.pi - heading)
+        reach = self._reach(self.max_speed)
+        clearance = np.concatenate([self.margin(axis, rho) + k * reach for k in RECOVERY_DEPTHS])
+        heading = np.tile(heading, len(RECOVERY_DEPTHS))
+        n = len(heading)
+        # The obstacle at the origin, the robot on the +x axis: the outward normal is +x.
+        states = np.stack([rho + clearance, np.zeros(n), heading], axis=1)
+        one = LayoutBatch(np.zeros((n, 2)), np.zeros((n, 1, 2)), np.full((n, 1), rho), np.full((n, 1), rho))
+        v, omega = self.fallback_batch(states, one)
+        inputs = [(v, omega), (np.zeros(n), np.zeros(n))]
+        for a0, a1 in SEARCH_ACTIONS.astype(np.float64):
+            inputs.append((np.full(n, a0 * self.max_speed), np.full(n, a1 * self.max_turn_rate)))
+        k = len(inputs)
+        tiled = LayoutBatch(
+            np.zeros((k * n, 2)), np.zeros((k * n, 1, 2)), np.full((k * n, 1), rho), np.full((k * n, 1), rho)
+        )
+        speeds = np.concatenate([speed for speed, _ in inputs])
+        turns = np.concatenate([turn for _, turn in inputs])
+        slack = self.slack_batch(np.tile(states, (k, 1)), speeds, turns, tiled).reshape(k, n)
+        lost = np.flatnonzero(~(slack.max(axis=0) >= _RECOVERY_SLACK))
+        if not len(lost):
+            return None
+        first = int(lost[0])
+        return float(clearance[first]), float(heading[first])
+
+    def check_recoverable(self, rho: Any, *, where: str) -> None:
+        """``ValueError`` if, near an obstacle of one of the safety distances ``rho`` (0: a padding
+        slot), some state that a certified step can lead to has no certified action
+        (:meth:`unrecoverable_state`): the declared bound is then beyond what the actuators can
+        recover from at this ``dt``, and the shield could not always apply a certified step.
+
+        The least and the largest safety distance are checked, once each (the range passed so far
+        is kept: a layout within it is not checked again); the error names the bound, the state,
+        and about the largest multiple of the bound that passes there. Nothing to check without
+        speed disturbance.
+
+        :param rho: safety distances, any shape [m].
+        :param where: what holds them, for the message.
+        """
+        if self.stop_is_safe:
+            return
+        rho = np.asarray(rho, dtype=np.float64)
+        real = rho[rho > 0.0]
+        if not real.size:
+            return
+        passed = self._recoverable_range
+        for value in (float(real.min()), float(real.max())):
+            if passed is not None and passed[0] <= value <= passed[1]:
+                continue
+            state = self.unrecoverable_state(value)
+            if state is not None:
+                raise ValueError(self._unrecoverable_message(value, state, where))
+            passed = (value, value) if passed is None else (min(passed[0], value), max(passed[1], value))
+        self._recoverable_range = passed
+
+    def _unrecoverable_message(self, rho: float, state: tuple[float, float], where: str) -> str:
+        b = self.bound
+        low, high = 0.0, 1.0  # about the largest multiple of the bound that passes, by bisection
+        for _ in range(10):
+            scale = 0.5 * (low + high)
+            scaled = StepCertificate(
+                dt=self.dt,
+                max_speed=self.max_speed,
+                max_turn_rate=self.max_turn_rate,
+                bound=DisturbanceBound(speed=b.speed * scale, turn_rate=b.turn_rate * scale),
+            )
+            ok = scaled.smallest_safety_distance() < rho and scaled.unrecoverable_state(rho) is None
+            low, high = (scale, high) if ok else (low, scale)
+        clearance, heading = state
+        return (
+            f"Expected a `disturbance_bound` the actuators can recover from at dt = {self.dt:g} s "
+            f"(max_speed = {self.max_speed:g} m/s, max_turn_rate = {self.max_turn_rate:g} rad/s), "
+            f"actually: D_v = {b.speed:g} m/s, D_ω = {b.turn_rate:g} rad/s. Near an obstacle of "
+            f"{where} with safety distance rho = {rho:g} m, at clearance {clearance:.4g} m with "
+            f"the heading {heading:.3g} rad from its outward normal (a state a certified step can "
+            "lead to), no action the shield tries is certified. About the largest multiple of this "
+            f"bound that passes there: {low:.3g} (D_v = {b.speed * low:.3g} m/s, D_ω = "
+            f"{b.turn_rate * low:.3g} rad/s); lower the bound, or dt"
+        )
 
     def margin(self, phi: Any, rho: Any) -> Any:
         """:math:`M_k(φ)` [m]."""

@@ -46,7 +46,7 @@ from multigoal_env.dynamics import flow
 from multigoal_env.mathops import ARRAY, SCALAR, ops_for
 from multigoal_env.scenario import LayoutBatch
 from multigoal_env.validation import non_negative
-from wrappers.certificate import StepCertificate, resolve_bound, rounding_allowance
+from wrappers.certificate import SEARCH_ACTIONS, StepCertificate, resolve_bound, rounding_allowance
 from wrappers.shielding import SHIELD_STEP_KEYS, read_nominal, read_nominal_batch
 from wrappers.supervisor import NOMINAL, SAFE, releases, transition
 
@@ -71,14 +71,6 @@ environment compute the step's path with the same closed form, and its end point
 of the arena's coordinates, so that a certified step is never counted as a violation. (Without
 speed disturbance a step with ``v = 0`` is certified whatever its slack: the robot does not
 move.)"""
-
-_LEVELS = (-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0)
-SEARCH_ACTIONS = np.array(
-    [(a0, a1) for a0 in _LEVELS for a1 in (-1.0, -0.5, 0.0, 0.5, 1.0)], dtype=np.float32
-)
-"""The actions searched, for the one of largest certificate slack, in the states where neither the
-safe controller's action, the fallback nor standing still is certified (beyond the certificate's
-existence argument; ``info["certified"]`` tells whether the one found passes)."""
 
 TRIGGERS = ("predictive", "reactive")
 """``"predictive"``: also switch when the nominal action would leave X2 within the step;
@@ -671,7 +663,7 @@ def _check_source(base: Any, certificate: StepCertificate) -> None:
     ``safety_distance = (ρ_min, ρ_max)``) is checked once, before any layout is drawn."""
     declared = getattr(base.scenario_source, "safety_distance", None)
     if isinstance(declared, tuple) and len(declared) == 2:
-        certificate.check_safety_distances(declared[0], where="the scenario source")
+        certificate.check_safety_distances(np.array(declared), where="the scenario source")
 
 
 def _grown(

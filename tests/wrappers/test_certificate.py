@@ -9,7 +9,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-import multigoal_env  # noqa: F401  (registers the ids)
+import multigoal_env  # (registers the ids)
 from multigoal_env import (
     MultigoalUnicycleEnv,
     MultigoalUnicycleVectorEnv,
@@ -296,3 +296,88 @@ def test_the_rounding_allowance_grows_with_the_arena():
     eps = np.finfo(np.float64).eps
     np.testing.assert_allclose(allowance, [64 * eps * 2.5, 64 * eps * (2e5 + 1.5)])
     assert allowance[0] < 1e-13 and 1e-9 < allowance[1] < 1e-8
+
+
+@pytest.mark.parametrize(
+    ("dt", "bound", "multiple"),
+    [(1.0, (1.9, 1.9), "0.316"), (0.05, (1.0, 15.0), "0.724"), (0.5, (1.0, 1.0), "0.772")],
+)
+def test_a_bound_the_actuators_cannot_recover_from_is_refused_at_construction(dt, bound, multiple):
+    # dt = 1, D = 1.9 was accepted and the fallback stepped 0.025 m into the paper's disk (a
+    # red-team run, WorstCaseDisturbance); now no shield is built, single or batched, and the
+    # error names the bound, a state with no certified action, and a multiple that passes.
+    message = f"actually: D_v = {bound[0]:g} m/s, D_ω = {bound[1]:g} rad/s. Near an obstacle of"
+    with pytest.raises(ValueError, match=re.escape(message)) as error:
+        SupervisorWrapper(gym.make("MultigoalUnicycle-v0", dt=dt), disturbance_bound=bound)
+    assert f"About the largest multiple of this bound that passes there: {multiple}" in str(error.value)
+    with pytest.raises(ValueError, match=re.escape(message)):
+        VectorSupervisorWrapper(
+            gym.make_vec("MultigoalUnicycle-v0", num_envs=2, dt=dt), disturbance_bound=bound
+        )
+    disturbance = multigoal_env.WorstCaseDisturbance(speed=bound[0], turn_rate=bound[1])
+    with pytest.raises(ValueError, match=re.escape(message)):  # the env's own bound, "env"
+        SupervisorWrapper(gym.make("MultigoalUnicycle-v0", dt=dt, disturbance=disturbance))
+
+
+def _best_slack(cert, state, rho):
+    """The largest slack, at ``state`` near an obstacle of safety distance ``rho`` at the origin,
+    over the actions the shield tries: the fallback, standing still, the searched ones."""
+    from wrappers.certificate import SEARCH_ACTIONS
+
+    rows = ((0.0, 0.0, rho, rho),)
+    inputs = [cert.fallback(state, rows), (0.0, 0.0)]
+    inputs += [(float(a0) * cert.max_speed, float(a1) * cert.max_turn_rate) for a0, a1 in SEARCH_ACTIONS]
+    return max(cert.slack(state, v, omega, rows) for v, omega in inputs)
+
+
+@pytest.mark.parametrize(("dt", "bound"), [(1.0, (1.9, 1.9)), (0.05, (1.0, 15.0)), (0.5, (1.0, 1.0))])
+def test_the_state_named_has_no_certified_action(dt, bound):
+    cert = StepCertificate(dt=dt, max_speed=3.0, max_turn_rate=6 * math.pi, bound=DisturbanceBound(*bound))
+    clearance, heading = cert.unrecoverable_state(0.5)
+    assert _best_slack(cert, (0.5 + clearance, 0.0, heading), 0.5) < 1e-9
+
+
+@pytest.mark.parametrize("dt", [0.005, 0.05, 0.2])
+@pytest.mark.parametrize("level", [0.25, 0.5, 1.0])
+@pytest.mark.parametrize("rho", [0.2, 0.45, 0.5])  # the clutter range's ends, the paper's obstacle
+def test_the_bounds_the_benchmarks_declare_are_recoverable(dt, level, rho):
+    cert = StepCertificate(
+        dt=dt, max_speed=3.0, max_turn_rate=6 * math.pi, bound=DisturbanceBound(level, level)
+    )
+    assert cert.unrecoverable_state(rho) is None
+    # The check is not vacuous there: states off its grid, on the edge of the recoverable set,
+    # have a certified action too.
+    rng = np.random.default_rng(int(100 * dt + 10 * level))
+    for heading in rng.uniform(0.0, math.pi, 20):
+        axis = min(heading, math.pi - heading)
+        state = (rho + float(cert.margin(axis, rho)), 0.0, float(heading))
+        assert _best_slack(cert, state, rho) >= 1e-9, heading
+
+
+def test_the_turning_argument_fails_where_the_turn_ends_within_the_step():
+    # The docstring's correction: at dt = 0.05 under D = 0.5, on the edge V = 0 with the axis 0.6
+    # rad off the normal (below ω_max dt = 0.94: the fallback's turn ends within the step), the
+    # fallback and standing still both fail (C2); a searched action is certified.
+    cert = StepCertificate(
+        dt=0.05, max_speed=3.0, max_turn_rate=6 * math.pi, bound=DisturbanceBound(0.5, 0.5)
+    )
+    rho, phi = 0.5, 0.6
+    state = (rho + float(cert.margin(phi, rho)) + 1e-6, 0.0, phi)
+    rows = ((0.0, 0.0, rho, rho),)
+    assert cert.slack(state, *cert.fallback(state, rows), rows) < 0.0
+    assert cert.slack(state, 0.0, 0.0, rows) < 0.0
+    assert _best_slack(cert, state, rho) > 0.0
+
+
+def test_a_safety_distance_outside_the_range_checked_is_checked_when_it_comes():
+    # At dt = 0.05 under D = 1 a safety distance of 0.2 m is recoverable and one of 0.05 m is not
+    # (the speed disturbance turns the normal nearly as fast as the robot can turn).
+    cert = StepCertificate(
+        dt=0.05, max_speed=3.0, max_turn_rate=6 * math.pi, bound=DisturbanceBound(1.0, 1.0)
+    )
+    cert.check_recoverable(np.array([[0.2, 0.0], [0.45, 0.3]]), where="the layouts")
+    cert.check_recoverable(np.array([0.3]), where="the layouts")  # within the range: not checked again
+    with pytest.raises(
+        ValueError, match=re.escape("Near an obstacle of the layouts with safety distance rho = 0.05 m")
+    ):
+        cert.check_recoverable(np.array([0.05, 0.3]), where="the layouts")
