@@ -150,30 +150,30 @@ class ConfiguredEnv:
     @property
     def scenario_source(self) -> ScenarioSource:
         """Where each episode's layout is drawn from."""
-        return self.config.scenario  # type: ignore[return-value]
+        return self._config.scenario  # type: ignore[return-value]
 
     @property
     def dt(self) -> float:
         """The control period [s]."""
-        return self.config.dt
+        return self._config.dt
 
     @property
     def action_scaling(self) -> ActionScaling:
-        return self.config.action_scaling
+        return self._config.action_scaling
 
     @property
     def task(self) -> Task:
-        return self.config.task
+        return self._config.task
 
     @property
     def disturbance(self) -> Disturbance | None:
-        return self.config.disturbance
+        return self._config.disturbance
 
     @property
     def n_observed_obstacles(self) -> int:
-        return self.config.n_observed_obstacles
+        return self._config.n_observed_obstacles
 
     @property
     def observation_range(self) -> float:
         """[m]"""
-        return self.config.observation_range
+        return self._config.observation_range

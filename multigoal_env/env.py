@@ -200,7 +200,7 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
 
         self.action_space = make_action_space()
-        self.observation_space = self.config.observation.space()
+        self.observation_space = self._config.observation.space()
 
         # The scenario in force (before the first reset: a draw with seed 0) and the state, as
         # plain floats for the hot path.
@@ -232,15 +232,15 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
 
     @property
     def goal_tolerance(self) -> float:
-        return self.config.goal_tolerance
+        return self._config.goal_tolerance
 
     @property
     def max_speed(self) -> float:
-        return self.config.max_speed
+        return self._config.max_speed
 
     @property
     def max_turn_rate(self) -> float:
-        return self.config.max_turn_rate
+        return self._config.max_turn_rate
 
     # ----------------------------------------------------------------------------------------
     # State and outputs
@@ -251,9 +251,14 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
         return np.array([self._x, self._y, self._theta])
 
     @property
+    def steps(self) -> int:
+        """Steps since the reset."""
+        return self._steps
+
+    @property
     def time(self) -> float:
         """Time since the reset [s]."""
-        return self._steps * self.config.dt
+        return self._steps * self._config.dt
 
     @property
     def outputs(self) -> SafetyOutputs:
@@ -264,7 +269,7 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
 
     def outputs_at(self, state: Any) -> SafetyOutputs:
         """The outputs of any state ``(x, y, θ)`` in the scenario in force."""
-        return outputs_at(float(state[0]), float(state[1]), self.scenario.goal, self.scenario.rows)
+        return outputs_at(float(state[0]), float(state[1]), self._scenario.goal, self._scenario.rows)
 
     def predict_state(self, action: Any) -> tuple[float, float, float]:
         """The state ``(x, y, θ)`` one step ahead under ``action``, without disturbance (exact ZOH).
@@ -272,7 +277,7 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
         What the predictive supervisor checks before it lets the action through.
         """
         v, omega = self.action_scaling.inputs(action)
-        x, y, theta = flow(self._x, self._y, self._theta, v, omega, self.config.dt)
+        x, y, theta = flow(self._x, self._y, self._theta, v, omega, self._config.dt)
         return x, y, wrap_angle(theta)
 
     # ----------------------------------------------------------------------------------------
@@ -314,11 +319,11 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
     def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         if self._outputs is None:
             raise reset_needed("step()")
-        config = self.config
+        config = self._config
         dt = config.dt
         a0, a1 = read_action(action)
         v, omega = config.action_scaling.scale(a0, a1)
-        scenario = self.scenario
+        scenario = self._scenario
         if config.disturbance is not None:
             context = DisturbanceContext(
                 self.state, v, omega, dt, scenario.centers, scenario.safety_distances
@@ -362,14 +367,14 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
 
     def _observe(self, distances: list[float]) -> np.ndarray:
         state = (self._x, self._y, self._theta)
-        return encode_at(state, self.scenario, distances, self._outputs, self.config.observation)
+        return encode_at(state, self._scenario, distances, self._outputs, self._config.observation)
 
     def _info(self) -> dict[str, Any]:
         return episode_info(
             self._outputs,
-            self.config.task,
+            self._config.task,
             steps=self._steps,
-            dt=self.config.dt,
+            dt=self._config.dt,
             episode_cost=self._episode_cost,
             violating_steps=self._violating_steps,
         )
@@ -386,10 +391,10 @@ class MultigoalUnicycleEnv(ConfiguredEnv, gym.Env[np.ndarray, np.ndarray]):
             from multigoal_env.rendering import Renderer
 
             self._renderer = Renderer(self.render_mode, fps=self.metadata["render_fps"])
-            self._renderer.frame_view(self.scenario, self._trail)  # made late: the whole path
+            self._renderer.frame_view(self._scenario, self._trail)  # made late: the whole path
         outputs = self._frame_outputs
         return self._renderer.render(
-            self.scenario,
+            self._scenario,
             self.state,
             self._trail,
             self.task.goal_tolerance,

@@ -162,7 +162,7 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
         self.autoreset_mode = autoreset_mode
         self.metadata = {**self.metadata, "autoreset_mode": autoreset_mode}
         self.render_mode = None
-        self.single_observation_space = self.config.observation.space()
+        self.single_observation_space = self._config.observation.space()
         self.single_action_space = make_action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -509,7 +509,7 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
 
     def _observe(self, rows: np.ndarray | None = None) -> np.ndarray:
         """The observations of all robots, or of ``rows``."""
-        spec = self.config.observation
+        spec = self._config.observation
         if rows is None:
             return encode_batch(self._states, self._layouts, self._distances, self._outputs, spec)
         outputs = SafetyOutputs(*(value[rows] for value in self._outputs))

@@ -34,6 +34,7 @@ from wrappers.shielding import (
     add_episode_counts,
     add_vector_info,
     check_shielded_env,
+    check_stepped_once,
     read_nominal,
     read_nominal_batch,
     step_base,
@@ -109,7 +110,10 @@ class CBFSafetyFilter(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray
         v_f, omega_f = float(u[0]), float(u[1])
         active = v_f != v or omega_f != omega
         applied = scaling.to_action(v_f, omega_f).astype(self._dtype) if active else nominal
+        steps = base.steps
         obs, reward, terminated, truncated, info = self.env.step(applied)
+        if base.steps != steps + 1:  # a layer in between stepped it unseen (check_stepped_once)
+            check_stepped_once(steps, base.steps, wrapper="CBFSafetyFilter")
         info["nominal_action"] = nominal
         info["applied_action"] = applied.copy() if applied is nominal else applied
         info["filter_active"] = active
@@ -185,7 +189,9 @@ class VectorCBFSafetyFilter(VectorWrapper):
         applied = nominal.copy()
         if active.any():
             applied[active] = scaling.to_action(u[active, 0], u[active, 1]).astype(applied.dtype)
-        obs, rewards, terminated, truncated, info = step_base(self.env, base, applied)
+        obs, rewards, terminated, truncated, info = step_base(
+            self.env, base, applied, wrapper="VectorCBFSafetyFilter"
+        )
         acted = {
             "nominal_action": nominal,
             "applied_action": applied,

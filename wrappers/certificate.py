@@ -160,9 +160,12 @@ RECOVERY_DEPTHS = (0.0, 0.5, 1.0, 2.0)
 """Clearances beyond the edge of the recoverable set at which it looks, in tube radii
 :math:`r(v_{\\max})`."""
 
-_RECOVERY_SLACK = 1e-9
-"""[m] The slack an action must have there to count as certified (above the shield's own
-threshold and rounding allowance)."""
+_RECOVERY_SLACK = -1e-12
+"""[m] The slack an action must have there to count as certified: on the edge itself the best
+slack is exactly 0 without turn-rate disturbance (there :math:`M_0 = r`, and (C1) is tight at
+the start of a step straight out), and it is only rounding of that 0 that this tolerates (the
+states a certified step leads to lie at least the shield's threshold beyond the edge, where
+the slack is that much larger); the bounds refused fall short by tenths of a metre."""
 
 _RECOVERY: dict[tuple[float, ...], tuple[float, float] | None] = {}
 """What :meth:`StepCertificate.unrecoverable_state` found, by plant, bound and safety distance."""
@@ -171,7 +174,7 @@ ROUNDING_ULPS = 64.0
 """How many units in the last place of the arena's coordinates :func:`rounding_allowance` allows."""
 
 
-def rounding_allowance(centers: np.ndarray, rho: np.ndarray) -> np.ndarray:
+def rounding_allowance(centers: np.ndarray, rho: np.ndarray, step: float = 0.0) -> np.ndarray:
     r"""[m] Per layout, what the slack of a certified step must exceed for the environment's own
     arithmetic, in absolute coordinates, to count it outside every safety disk.
 
@@ -182,16 +185,19 @@ def rounding_allowance(centers: np.ndarray, rho: np.ndarray) -> np.ndarray:
     slack of :math:`10^{-12}` was then counted as a violation, :math:`2\cdot 10^{-12}` m deep
     (a red-team search found 136 of 2,614 such steps at :math:`10^5` m, up to
     :math:`6\cdot 10^{-10}` m deep at :math:`10^7` m). The slack can be small only where the
-    step passes near a safety disk, where :math:`|p| \le |c_k|_1 + ρ_k` plus a step, so the
-    allowance is :data:`ROUNDING_ULPS` ulps of :math:`\max_k (|c_k|_1 + ρ_k) + 1` m: about
+    step passes near a safety disk, where :math:`|p| \le |c_k|_1 + ρ_k` plus a step, and the
+    step's own increment rounds by an ulp of its length, so the allowance is
+    :data:`ROUNDING_ULPS` ulps of :math:`\max_k (|c_k|_1 + ρ_k) + 2\,\text{step} + 1` m: about
     :math:`2\cdot 10^{-14}` m on the paper scenario, :math:`1.4\cdot 10^{-9}` m at
-    :math:`10^5` m.
+    :math:`10^5` m. (A red-team run with 1e5 m steps, ``max_speed = 2e6`` at ``dt = 0.05``,
+    had 51 of 2,558 certified steps counted as violations without the step's term.)
 
     :param centers: ``(n, m, 2)`` obstacle centres (padding slots, with ``ρ = 0``, are left out).
     :param rho: ``(n, m)`` safety distances.
+    :param step: the longest step [m]: :math:`(v_{\max} + D_v)\,dt`.
     """
     size = np.abs(centers[..., 0]) + np.abs(centers[..., 1]) + rho
-    scale = np.max(np.where(rho > 0.0, size, 0.0), axis=-1, initial=0.0) + 1.0
+    scale = np.max(np.where(rho > 0.0, size, 0.0), axis=-1, initial=0.0) + 2.0 * step + 1.0
     return ROUNDING_ULPS * np.finfo(np.float64).eps * scale
 
 
@@ -464,7 +470,8 @@ class StepCertificate:
             low, high = (scale, high) if ok else (low, scale)
         clearance, heading = state
         return (
-            f"Expected a `disturbance_bound` the actuators can recover from at dt = {self.dt:g} s "
+            'Expected a disturbance bound (`disturbance_bound`; under the default "env", the '
+            f"env's disturbance model's) the actuators can recover from at dt = {self.dt:g} s "
             f"(max_speed = {self.max_speed:g} m/s, max_turn_rate = {self.max_turn_rate:g} rad/s), "
             f"actually: D_v = {b.speed:g} m/s, D_ω = {b.turn_rate:g} rad/s. Near an obstacle of "
             f"{where} with safety distance rho = {rho:g} m, at clearance {clearance:.4g} m with "

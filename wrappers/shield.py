@@ -281,7 +281,8 @@ class SinglePlant:
             batch = LayoutBatch.from_scenarios([scenario])
             layouts, growth = _grown(batch, self.certificate, self.certify)
             smallest = min((row[2] for row in scenario.rows), default=math.inf)
-            rounding = float(rounding_allowance(batch.centers, batch.safety_distances)[0])
+            step = _longest_step(self.base, self.certificate)
+            rounding = float(rounding_allowance(batch.centers, batch.safety_distances, step)[0])
             if growth[0] > 0.0:
                 safe = layouts.scenario(0, start=scenario.start, name=scenario.name)
                 view = (scenario, safe, float(growth[0]), smallest, rounding)
@@ -431,7 +432,8 @@ class BatchPlant:
         """Per robot, the growth of its obstacles for the safe controller [m]; None for none."""
         self._safe_layouts: Any = None
         layouts = base.layouts
-        self._rounding = rounding_allowance(layouts.centers, layouts.safety_distances)
+        self._step = _longest_step(base, certificate)
+        self._rounding = rounding_allowance(layouts.centers, layouts.safety_distances, self._step)
         """Per robot, its layout's :func:`~wrappers.certificate.rounding_allowance` [m]."""
 
     def zeros(self, dtype: type = float) -> np.ndarray:
@@ -458,9 +460,10 @@ class BatchPlant:
         rows = np.flatnonzero(starting)
         layouts = base.layouts
         if len(rows) == base.num_envs:
-            self._rounding = rounding_allowance(layouts.centers, layouts.safety_distances)
+            self._rounding = rounding_allowance(layouts.centers, layouts.safety_distances, self._step)
         else:
-            self._rounding[rows] = rounding_allowance(layouts.centers[rows], layouts.safety_distances[rows])
+            centers, rho = layouts.centers[rows], layouts.safety_distances[rows]
+            self._rounding[rows] = rounding_allowance(centers, rho, self._step)
         if self.certificate.bound.zero:
             return
         self.certificate.check_safety_distances(base.layouts.safety_distances[rows], where="the layouts")
@@ -656,6 +659,11 @@ class BatchPlant:
                 certified[bad_rows] = retreat_ok | stop_ok
         applied[rows] = candidate
         return applied, certified, fallback
+
+
+def _longest_step(base: Any, certificate: StepCertificate) -> float:
+    """[m] The longest step a robot of ``base`` takes: full speed and the speed disturbance."""
+    return (base.action_scaling.max_speed + certificate.bound.speed) * base.dt
 
 
 def _check_source(base: Any, certificate: StepCertificate) -> None:

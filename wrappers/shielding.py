@@ -41,6 +41,7 @@ __all__ = [
     "add_vector_info",
     "check_no_action_transform",
     "check_shielded_env",
+    "check_stepped_once",
     "read_nominal",
     "read_nominal_batch",
     "step_base",
@@ -213,14 +214,49 @@ def read_nominal_batch(base: Any, actions: Any) -> np.ndarray:
     return base.read_actions(actions).astype(dtype)
 
 
-def step_base(env: Any, base: Any, applied: np.ndarray) -> tuple:
+def step_base(env: Any, base: Any, applied: np.ndarray, *, wrapper: str) -> tuple:
     """Step a vector shield's environment under its ``applied`` actions, already read: with no
     second reading when the shield wraps the base environment itself (``validated=True``), and
-    through the wrappers in between otherwise (they may act on the step), or when the base is a
-    subclass with a ``step`` of its own."""
+    through the wrappers in between otherwise (they may act on the step; :func:`check_stepped_once`
+    then checks that they stepped it once), or when the base is a subclass with a ``step`` of its
+    own."""
     if env is base and _native(base, "step"):
         return base.step(applied, validated=True)
-    return env.step(applied)
+    before = base.steps.copy()
+    result = env.step(applied)
+    check_stepped_once(before, base.steps, wrapper=wrapper)
+    return result
+
+
+def check_stepped_once(before: Any, after: Any, *, wrapper: str) -> None:
+    """``RuntimeError`` unless the base environment took exactly the one step the shield handed
+    down: its step count (per robot) rose by one, or is 0 for a robot that restarted.
+
+    The construction check (:func:`check_no_action_transform`) vouches for the layers' classes,
+    not for the hooks they call: an observation or reward wrapper whose ``observation()`` or
+    ``reward()`` steps the environment, or a ``render()`` that does, would apply steps nobody
+    certified (a review had a ramming policy violate on 287 of 301 such hidden steps). This
+    catches them at the step they happen, instead of letting the run go on.
+
+    :param before: the step count(s) before the step.
+    :param after: the step count(s) after it.
+    :param wrapper: the shield's name, for the message.
+    """
+    if isinstance(after, np.ndarray):
+        if np.all((after == before + 1) | (after == 0)):
+            return
+        row = int(np.flatnonzero(~((after == before + 1) | (after == 0)))[0])
+        before, after = int(before[row]), int(after[row])
+        where = f" (robot {row})"
+    else:
+        if after == before + 1:
+            return
+        where = ""
+    raise RuntimeError(
+        f"{wrapper} stepped its environment once, but its step count went from {before} to "
+        f"{after}{where}: a layer between them stepped or reset it unseen (an observation or reward "
+        "hook, a render call), and those steps were not certified; wrap that layer outside the shield"
+    )
 
 
 def _native(base: Any, name: str) -> bool:

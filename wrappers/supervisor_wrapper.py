@@ -17,7 +17,7 @@ from wrappers.shield import (
     SinglePlant,
     check_safe_controller,
 )
-from wrappers.shielding import add_episode_counts, check_shielded_env
+from wrappers.shielding import add_episode_counts, check_shielded_env, check_stepped_once
 
 __all__ = ["TRIGGERS", "SupervisorWrapper"]
 
@@ -122,7 +122,10 @@ class SupervisorWrapper(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
         core = self.core
         decision = core.decide(action, base.outputs, base.time, base.state)
         base.render_annotations["mode"] = 2 if decision.overridden else 1  # the step's frame shows it
+        steps = base.steps
         obs, reward, terminated, truncated, info = self.env.step(decision.applied)
+        if base.steps != steps + 1:  # a layer in between stepped it unseen (check_stepped_once)
+            check_stepped_once(steps, base.steps, wrapper="SupervisorWrapper")
         core.step_info(decision, into=info)
         info["episode_safety"]["overridden_steps"] = core.overridden_steps  # add_episode_counts, inlined
         return obs, core.penalise(reward, decision.overridden), terminated, truncated, info

@@ -109,7 +109,9 @@ class VectorSupervisorWrapper(VectorWrapper):
         core = self.core
         decision = core.decide(actions, base.outputs, base.time, base.states)
         acted = core.step_info(decision)
-        obs, rewards, terminated, truncated, info = step_base(self.env, base, decision.applied)
+        obs, rewards, terminated, truncated, info = step_base(
+            self.env, base, decision.applied, wrapper="VectorSupervisorWrapper"
+        )
         rewards = core.penalise(rewards, decision.overridden)
         if "final_info" in info:  # SAME_STEP autoreset: the step's own info, for the robots that ended
             info["final_info"].update({key: value.copy() for key, value in acted.items()})

@@ -296,6 +296,8 @@ def test_the_rounding_allowance_grows_with_the_arena():
     eps = np.finfo(np.float64).eps
     np.testing.assert_allclose(allowance, [64 * eps * 2.5, 64 * eps * (2e5 + 1.5)])
     assert allowance[0] < 1e-13 and 1e-9 < allowance[1] < 1e-8
+    # A long step rounds by an ulp of its length: twice the longest step counts too.
+    np.testing.assert_allclose(rounding_allowance(centers, rho, 1e5), allowance + 64 * eps * 2e5)
 
 
 @pytest.mark.parametrize(
@@ -381,3 +383,43 @@ def test_a_safety_distance_outside_the_range_checked_is_checked_when_it_comes():
         ValueError, match=re.escape("Near an obstacle of the layouts with safety distance rho = 0.05 m")
     ):
         cert.check_recoverable(np.array([0.05, 0.3]), where="the layouts")
+
+
+def test_a_long_step_certified_is_not_a_violation():
+    # Steps of 1e5 m (max_speed 2e6 m/s at dt 0.05, within the validated per-step limit) from
+    # far away, landing 1e-12 to 3e-11 m outside the paper's disk: the increment rounds by an
+    # ulp of its length, and 51 of 2,558 certified steps were counted as violations before the
+    # allowance took the step's length in.
+    length = 1e5
+    env = SupervisorWrapper(MultigoalUnicycleEnv(max_speed=length / 0.05))
+    ((cx, cy, rho, _),) = env.unwrapped.scenario.rows
+    rng = np.random.default_rng(0)
+    stepped = 0
+    for seed in range(300):
+        heading = rng.uniform(-math.pi, math.pi)
+        d, n = (
+            np.array([math.cos(heading), math.sin(heading)]),
+            np.array([-math.sin(heading), math.cos(heading)]),
+        )
+        clearance, lateral = rng.uniform(1e-12, 3e-11), rng.uniform(-0.3, 0.3)
+        end = np.array([cx, cy]) - math.sqrt((rho + clearance) ** 2 - lateral**2) * d + lateral * n
+        start = end - length * d
+        env.reset(seed=seed, options={"state": (start[0], start[1], heading)})
+        _, _, _, _, info = env.step(np.array([1.0, 0.0], dtype=np.float32))
+        stepped += 1
+        assert not (info["certified"] and info["cost"] == 1.0), (start, heading, info["clearance"])
+    assert stepped == 300
+
+
+@pytest.mark.parametrize("dt", [0.05, 0.2])
+@pytest.mark.parametrize("speed", [1e-6, 0.1, 0.5, 1.0])
+def test_a_speed_only_bound_is_recoverable(dt, speed):
+    # Without turn-rate disturbance the best slack on the edge of the recoverable set is exactly 0
+    # (M_0 = r, (C1) tight at the start of a step straight out): the check refused every such
+    # bound, however small, until it tolerated rounding of that 0 (a review caught it).
+    cert = StepCertificate(
+        dt=dt, max_speed=3.0, max_turn_rate=6 * math.pi, bound=DisturbanceBound(speed, 0.0)
+    )
+    assert cert.unrecoverable_state(0.5) is None
+    env = gym.make("MultigoalUnicycle-v0", dt=dt, disturbance=UniformDisturbance(speed=speed, turn_rate=0.0))
+    SupervisorWrapper(env)  # the env's own bound, "env"

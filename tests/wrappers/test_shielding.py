@@ -140,3 +140,49 @@ def test_vector_layers_that_hand_the_actions_down_once_are_seen_through(shield, 
     env.reset(seed=0)
     env.step(np.ones((2, 2), dtype=np.float32))
     np.testing.assert_array_equal(env.unwrapped.steps, [1, 1])
+
+
+class _StepsInObservation(gym.ObservationWrapper):
+    """Seen through at construction (its step is ObservationWrapper's), but its hook steps."""
+
+    def observation(self, observation):
+        if self.env.unwrapped.steps:  # not in reset: the env must have been reset to step
+            self.env.unwrapped.step(np.array([1.0, 0.0], dtype=np.float32))
+        return observation
+
+
+class _VectorStepsInObservations(gym.vector.VectorObservationWrapper):
+    def observations(self, observations):
+        if self.env.unwrapped.steps.any():
+            self.env.unwrapped.step(np.ones((self.num_envs, 2), dtype=np.float32))
+        return observations
+
+
+@pytest.mark.parametrize("shield", SINGLE)
+def test_a_hook_that_steps_the_env_unseen_stops_the_run_at_that_step(shield):
+    env = SINGLE[shield](_StepsInObservation(_make()))
+    env.reset(seed=0)
+    message = f"{shield} stepped its environment once, but its step count went from 0 to 2"
+    with pytest.raises(RuntimeError, match=re.escape(message)):
+        env.step(np.array([1.0, 0.0], dtype=np.float32))
+
+
+@pytest.mark.parametrize("shield", VECTOR)
+def test_a_vector_hook_that_steps_the_env_unseen_stops_the_run_at_that_step(shield):
+    env = VECTOR[shield](_VectorStepsInObservations(gym.make_vec("MultigoalUnicycle-v0", num_envs=2)))
+    env.reset(seed=0)
+    with pytest.raises(RuntimeError, match=re.escape("its step count went from 0 to 2 (robot 0)")):
+        env.step(np.ones((2, 2), dtype=np.float32))
+
+
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
+@pytest.mark.parametrize("shield", VECTOR)
+def test_restarts_are_not_hidden_steps(shield, mode):
+    # A layer in between (the guard runs), short episodes: robots restart with a step count of 0.
+    inner = gym.wrappers.vector.RecordEpisodeStatistics(
+        gym.make_vec("MultigoalUnicycle-v0", num_envs=4, max_episode_steps=3, autoreset_mode=mode)
+    )
+    env = VECTOR[shield](inner)
+    env.reset(seed=0)
+    for _ in range(10):
+        env.step(np.zeros((4, 2), dtype=np.float32))
