@@ -74,7 +74,10 @@ def check_no_action_transform(env: Any, *, wrapper: str) -> None:
     take its ``step`` and its ``reset`` from a class known to hand the action down once, unchanged
     (:func:`_passes_actions_through`: Gymnasium's observation and reward wrappers, its time limit,
     checkers, statistics, normalisation of rewards, frame stacking and rendering wrappers; SB3's
-    ``Monitor``); any other ``step`` or ``reset`` of its own is refused, naming the layer.
+    ``Monitor``); any other ``step`` or ``reset`` of its own is refused, naming the layer. The
+    hooks those classes call (an ``observation()``, a ``reward()``) are user code that this
+    cannot vouch for: the shields check at every step that the environment took one step
+    (:func:`check_stepped_once`).
     """
     import gymnasium as gym
 
