@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from agents.policy import AnalyticPolicy, Point, Pose, check_fraction, check_gain
+from agents.way_planner import plan_way
 from multigoal_env.action import ActionScaling
 from multigoal_env.mathops import ops_for
 from multigoal_env.observation import ObservedState
@@ -17,6 +18,19 @@ from multigoal_env.validation import is_real, non_negative
 __all__ = ["ObstacleAvoider", "obstacle_avoider_law", "outward_target", "target_point"]
 
 _TINY = 1e-12
+_WAYPOINTS = 12
+"""The most waypoints of a planned way round a cluster that a latch row keeps (B and 11 more;
+:meth:`ObstacleAvoider._round_the_cluster`)."""
+_WAY_SHARES = (1.0, 0.75)
+"""The radii a way round a cluster is planned about, tried in turn until one leaves a way:
+:math:`R + m` plus these shares of the way radius's excess over it (the way radius itself first).
+Under a bias the certificate passes no gap much narrower than the way radii leave (with half the
+excess, 13 of the 288 starts of the third clutter layout ended up to 1.55 m from the goal at
+``dt = 0.2`` under 0.5); with the way radius alone, a robot in a pocket between three obstacles
+found no way (4 short of the goal under a uniform 0.5, 5 beyond the controller alone's 0.5 m
+under a bias); with three quarters, none."""
+_LATCH = 7
+"""The columns of a latch row without a planned way: ``(c, A, B, active)``."""
 _TANGENT = 0.999
 """The largest share of the goal's distance from c that the way from a far B to the goal is
 made to clear (:meth:`ObstacleAvoider.latch_distance`)."""
@@ -302,9 +316,28 @@ class ObstacleAvoider(AnalyticPolicy):
       benchmarks.liveness --scenario clutter --seconds 120`` were short of the goal at the end
       without it, 4 with it (6 once every activation got the far B, above); under a bias of 0.5,
       runs ended up to 3.57 m from the goal, 1.65 m with it (2.02 m then; alone: 0.50). The runs
-      left short enter the gap before an activation: from inside it the other side's far B is
-      mostly turned outwards into the other obstacle's release disk, or its way has less room.
-      Without a declared bound nothing changes.
+      left short entered the gap before an activation: from inside it the other side's far B is
+      mostly turned outwards into the other obstacle's release disk, or its way has less room;
+      the way round a cluster (next) takes them round. Without a declared bound nothing changes.
+    * **The way round a cluster (under a declared bound).** Where the way on from the B of the
+      rules above is still walled by another obstacle (the gap closed on both sides of the
+      latched obstacle), a single B about it cannot lead on to the goal. B is then the first
+      waypoint of the shortest way from A to the goal round every obstacle's
+      :meth:`way_radius` (:func:`agents.way_planner.plan_way`: a visibility graph on the
+      polygons circumscribed about those disks; from A, which may lie within them, no segment
+      goes deeper), and the latch row keeps up to :data:`_WAYPOINTS` of the way. The law drives
+      leg by leg: towards the end of the leg nearest to the robot, the next once the robot is
+      past the line through that end perpendicular to the leg (a function of the position, so
+      the batch needs no state beyond the latch); past the last waypoint it is past B. The
+      activation holds (:meth:`holds`) while the straight way from the robot to the goal passes
+      within the way radius of *any* obstacle, short of the last waypoint, for at most
+      :meth:`hold_time` of the whole way (each leg with its turn). In clutter at ``dt = 0.2``
+      under 0.5, the 6 runs of ``python -m benchmarks.liveness --scenario clutter --seconds
+      120`` short of the goal under a uniform disturbance reached it, and the 15 that ended
+      beyond the controller alone's 0.50 m under a bias (up to 2.02 m) ended within it (the
+      README has the whole table). A way is planned only for those activations (a few
+      milliseconds each), never about a single obstacle; without a declared bound the latch
+      rows are the 7 columns ``(c, A, B, active)`` and nothing changes.
     * **Every obstacle is seen.** If the segment A→B passes through the release disk of another
       obstacle (a tight layout, where the paper's construction does not apply), B is taken on the
       other side of the line goal–c, and if that is blocked too, straight out from c at
@@ -516,23 +549,32 @@ class ObstacleAvoider(AnalyticPolicy):
         episode; from :math:`ρ/2` it stays within twice the time from the safety circle, and a
         robot slower than that is handed back as the paper's would be.
 
-        :param latch: latch rows ``(c, A, B, active)``, ``(n, 7)``.
+        :param latch: latch rows ``(c, A, B, active)``, ``(n, 7)``, or with a planned way
+            (:meth:`latch_batch`).
         :param rho: the latched obstacle's safety distance ρ [m] as the avoider sees it, per row
             (or one for all).
         """
-        c_x, c_y, a_x, a_y, b_x, b_y, _ = latch.T
+        c_x, c_y, a_x, a_y, b_x, b_y, _ = latch[:, :_LATCH].T
         reach = np.maximum(np.hypot(a_x - c_x, a_y - c_y), np.maximum(0.5 * rho, _TINY))
-        return self._turn_time() + np.hypot(b_x - a_x, b_y - a_y) / (reach * math.cos(self.epsilon * math.pi))
+        length = np.hypot(b_x - a_x, b_y - a_y)
+        turns = 1.0
+        if latch.shape[1] > _LATCH:  # a planned way: every leg, each with its turn
+            points, count = _way_points(latch)
+            legs = np.hypot(*np.diff(points[:, 1:], axis=1).transpose(2, 0, 1))
+            length = length + np.sum(np.where(np.arange(_WAYPOINTS - 1) < count[:, None], legs, 0.0), axis=1)
+            turns = 1.0 + count
+        return turns * self._turn_time() + length / (reach * math.cos(self.epsilon * math.pi))
 
     def holds_batch(
         self, states: np.ndarray, latch: np.ndarray, layouts: Any, elapsed: np.ndarray
     ) -> np.ndarray:
-        """:meth:`holds` for a batch: robots at ``states`` ``(n, 3)`` with latch rows ``(n, 7)``
+        """:meth:`holds` for a batch: robots at ``states`` ``(n, 3)`` with latch rows (:meth:`latch_batch`)
         in ``layouts`` (their :class:`~multigoal_env.scenario.LayoutBatch`, as the avoider sees
         them), ``elapsed`` [s] since their activations began; a bool array."""
-        c_x, c_y, a_x, a_y, b_x, b_y, active = latch.T
+        c_x, c_y, _, _, _, _, active = latch[:, :_LATCH].T
         x, y = states[:, 0], states[:, 1]
-        held = (b_x - x) * (b_x - a_x) + (b_y - y) * (b_y - a_y) > 0.0  # en route to B
+        a_x, a_y, b_x, b_y = _leg(latch, x, y)
+        held = (b_x - x) * (b_x - a_x) + (b_y - y) * (b_y - a_y) > 0.0  # en route to B (or on the way)
         held &= active > 0.0
         if layouts.centers.shape[1] == 0:  # no obstacle: none in the way
             return np.zeros_like(held)
@@ -549,6 +591,14 @@ class ObstacleAvoider(AnalyticPolicy):
         goal = (layouts.goals[:, 0], layouts.goals[:, 1])
         radius = self.way_radius(goal, (c_x, c_y), rho, big_r)
         in_the_way = _segment_distance((x, y), goal, (c_x, c_y)) < radius
+        if latch.shape[1] > _LATCH:  # on a planned way: while any obstacle walls the way on
+            planned = latch[:, _LATCH] > 0.0
+            if planned.any():
+                real = layouts.safety_distances > 0.0
+                walled = self._way_room(
+                    (x, y), goal, (centers, layouts.safety_distances, layouts.release_distances), real
+                )
+                in_the_way = np.where(planned, walled < 0.0, in_the_way)
         return held & in_the_way
 
     def holds(self, state: Any, scenario: Any, elapsed: float) -> bool:
@@ -637,7 +687,48 @@ class ObstacleAvoider(AnalyticPolicy):
                 fallback_y = np.where(short_blocked, np.where(mirror_blocked, r_y, m_y), s_y)
                 b_x = np.where(blocked, fallback_x, b_x)
                 b_y = np.where(blocked, fallback_y, b_y)
-        return np.stack([c[:, 0], c[:, 1], x, y, b_x, b_y, active], axis=-1)
+        rows = np.stack([c[:, 0], c[:, 1], x, y, b_x, b_y, active], axis=-1)
+        if not self.clearing_margin:
+            return rows
+        way = np.zeros((len(x), 1 + 2 * (_WAYPOINTS - 1)))
+        if centers.shape[1] > 1:
+            self._round_the_cluster(rows, way, goal_xy, (centers, rho, big_r), others)
+        return np.concatenate([rows, way], axis=1)
+
+    def _round_the_cluster(
+        self,
+        rows: np.ndarray,
+        way: np.ndarray,
+        goal: Point,
+        obstacles: tuple[np.ndarray, np.ndarray, np.ndarray],
+        others: np.ndarray,
+    ) -> None:
+        """Where the straight way from the latched B to the goal is still walled by another
+        obstacle, the planned way round the cluster (:func:`agents.way_planner.plan_way`, round
+        every obstacle's :meth:`way_radius`): B becomes its first waypoint (in ``rows``, in place)
+        and ``way`` gets the number of the others and the others (the class notes: *the way round
+        a cluster*)."""
+        b = (rows[:, 4], rows[:, 5])
+        walled = np.flatnonzero(self._way_room(b, goal, obstacles, others) < 0.0)
+        if not len(walled):
+            return
+        centers, rho, big_r = obstacles
+        goal_x, goal_y = goal[0][:, None], goal[1][:, None]
+        wide = self.way_radius((goal_x, goal_y), (centers[..., 0], centers[..., 1]), rho, big_r)
+        paper = big_r + self.margin * (big_r - rho)
+        for i in walled:
+            start, end = rows[i, 2:4], (float(goal[0][i]), float(goal[1][i]))
+            for share in _WAY_SHARES:  # the widest berth that leaves a way
+                radii = np.where(rho[i] > 0.0, paper[i] + share * (wide[i] - paper[i]), 0.0)
+                points = plan_way(start, end, centers[i], radii)
+                if points is not None:
+                    break
+            if points is None or not len(points):
+                continue  # no way round (or none needed by the planner's own test): B stands
+            points = points[:_WAYPOINTS]
+            rows[i, 4:6] = points[0]
+            way[i, 0] = len(points) - 1
+            way[i, 1 : 1 + 2 * (len(points) - 1)] = points[1:].reshape(-1)
 
     def _onward(
         self,
@@ -705,7 +796,10 @@ class ObstacleAvoider(AnalyticPolicy):
 
         The obstacle is the one of smallest clearance at ``trigger_states[i]``; padded slots
         (``ρ = 0``) are never chosen. Returns ``(n, 7)`` rows ``(c, A, B, active)`` for
-        :meth:`act_batch`.
+        :meth:`act_batch`; with a :attr:`clearing_margin`, ``(n, 30)`` rows: those 7, then the
+        number ``k`` of waypoints after B of a way round a cluster (0 without one) and those
+        waypoints' coordinates ``(x_1, y_1, ..., x_11, y_11)``, zeros beyond ``k``
+        (:meth:`_round_the_cluster`). Every row of one avoider has the same width.
         """
         centers, rho = layouts.centers, layouts.safety_distances
         clearance = None  # with one obstacle slot there is nothing to choose
@@ -720,14 +814,15 @@ class ObstacleAvoider(AnalyticPolicy):
     def act_batch(
         self, states: np.ndarray, latch: np.ndarray, layouts: Any = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """``(v, ω)`` arrays for robots at ``states`` ``(n, 3)`` with latch rows ``(n, 7)``.
+        """``(v, ω)`` arrays for robots at ``states`` ``(n, 3)`` with latch rows (:meth:`latch_batch`).
 
         ``layouts`` (the robots' :class:`~multigoal_env.scenario.LayoutBatch`) tells, past B,
         whether a robot is in X1 and out of which release disk to push it; without it, the
         latched obstacle's release distance is assumed reached past B (the paper's stop).
         """
-        c_x, c_y, a_x, a_y, b_x, b_y, active = latch.T
+        c_x, c_y, _, _, _, _, active = latch[:, :_LATCH].T
         pose = (states[:, 0], states[:, 1], states[:, 2])
+        a_x, a_y, b_x, b_y = _leg(latch, pose[0], pose[1])
         # obstacle_avoider_law, with the law past B evaluated only for the robots past B.
         k2, epsilon, speed_margin = self.k2, self.epsilon, self.speed_margin
         v, omega, en_route = _toward_target(
@@ -771,10 +866,11 @@ class ObstacleAvoider(AnalyticPolicy):
         """``(v, ω)`` [m/s, rad/s] at ``state`` towards the latched B (latched now if need be)."""
         if self._latch is None or len(self._latch) != 1:
             self.reset(state, scenario)
-        c_x, c_y, a_x, a_y, b_x, b_y, active = self._latch[0].tolist()
+        c_x, c_y, _, _, _, _, active = self._latch[0, :_LATCH].tolist()
         if not active:
             return 0.0, 0.0
         x, y = float(state[0]), float(state[1])
+        a_x, a_y, b_x, b_y = (float(v[0]) for v in _leg(self._latch, np.array([x]), np.array([y])))
         exit_center, margin = (c_x, c_y), math.inf
         for e_x, e_y, _, big_r in scenario.rows:
             value = math.hypot(x - e_x, y - e_y) - big_r
@@ -832,3 +928,42 @@ def _one_layout(scenario: Any) -> LayoutBatch:
         np.asarray(scenario.safety_distances, dtype=np.float64).reshape(1, -1),
         np.asarray(scenario.release_distances, dtype=np.float64).reshape(1, -1),
     )
+
+
+def _way_points(latch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The points of each row's way, ``(n, 1 + _WAYPOINTS, 2)`` (A, B, the other waypoints; the
+    unused ones zeros), and the number of waypoints after B, ``(n,)``."""
+    n = len(latch)
+    points = np.concatenate(
+        [latch[:, 2:6].reshape(n, 2, 2), latch[:, _LATCH + 1 :].reshape(n, _WAYPOINTS - 1, 2)], axis=1
+    )
+    return points, latch[:, _LATCH]
+
+
+def _leg(latch: np.ndarray, x: np.ndarray, y: np.ndarray) -> tuple[Any, Any, Any, Any]:
+    """``(a_x, a_y, b_x, b_y)``: the leg of the latched way that robots at ``(x, y)`` are on.
+
+    Without a planned way (a row of 7, or no waypoint after B), the chord A→B. On a planned way,
+    the leg nearest to the robot (the later one of two as near: at the waypoint between them,
+    the one that leaves it), or the leg after it once the robot has crossed the line through
+    that leg's end perpendicular to it; on the last leg, past that line, the robot is past the
+    way's end, as past B. A function of the position alone: the latch row is not written again
+    during an activation.
+    """
+    a_x, a_y, b_x, b_y = latch[:, 2], latch[:, 3], latch[:, 4], latch[:, 5]
+    if latch.shape[1] <= _LATCH or not np.any(latch[:, _LATCH] > 0.0):
+        return a_x, a_y, b_x, b_y
+    points, count = _way_points(latch)
+    start, end = points[:, :-1], points[:, 1:]  # leg j: points j -> j + 1
+    legs = np.arange(_WAYPOINTS)
+    last = count.astype(np.int64)
+    near = _segment_distance(
+        (start[..., 0], start[..., 1]), (end[..., 0], end[..., 1]), (x[:, None], y[:, None])
+    )
+    near = np.where(legs <= last[:, None], near, np.inf)
+    leg = _WAYPOINTS - 1 - np.argmin(near[:, ::-1], axis=1)  # the later of equals
+    rows = np.arange(len(latch))
+    s_x, s_y, e_x, e_y = start[rows, leg, 0], start[rows, leg, 1], end[rows, leg, 0], end[rows, leg, 1]
+    crossed = (e_x - x) * (e_x - s_x) + (e_y - y) * (e_y - s_y) <= 0.0
+    leg = np.where(crossed & (leg < last), leg + 1, leg)
+    return start[rows, leg, 0], start[rows, leg, 1], end[rows, leg, 0], end[rows, leg, 1]

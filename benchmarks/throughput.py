@@ -7,8 +7,8 @@ prints, from one run, the steps per second of Gymnasium's ``Pendulum-v1`` (the r
 classic-control environment), ``MultigoalUnicycle-v0`` alone, under ``SupervisorWrapper`` and
 under ``CBFSafetyFilter``, Gymnasium's ``SyncVectorEnv`` of 64 copies, the native vector
 environment at N = 64, 1024 and 8192, and at 8192 under ``VectorCBFSafetyFilter`` and
-``VectorSupervisorWrapper``; then the ratios the project targets, and the peak memory of the
-largest batch.
+``VectorSupervisorWrapper``; then the ratios the project targets, and the peak memory and the
+minor page faults per step of the largest batch.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from agents.cli import command_parser, positive_int
 from agents.output import exit_on_interrupt, strict_json, write_text_atomically
 from benchmarks.cells import CBF_SETTINGS
 from benchmarks.reports import output_file
-from benchmarks.timing import Case, Measurement, measure, peak_memory
+from benchmarks.timing import Case, Measurement, measure, page_faults, peak_memory
 from wrappers import CBFSafetyFilter, SupervisorWrapper, VectorCBFSafetyFilter, VectorSupervisorWrapper
 
 __all__ = ["TARGETS", "build_parser", "cases", "main", "ratios"]
@@ -184,6 +184,7 @@ def _measure(args: argparse.Namespace) -> dict[str, Any]:
     found = ratios(by_name)
     largest = table[-1]
     peak = peak_memory(Case(largest.name, largest.make, 20))
+    faults = page_faults(Case(largest.name, largest.make, 100))
 
     print(_format_table(measurements))
     print()
@@ -197,6 +198,8 @@ def _measure(args: argparse.Namespace) -> dict[str, Any]:
     )
     print()
     print(f"peak memory, {largest.name} (tracemalloc, build + 20 steps): {peak / 2**20:.1f} MiB")
+    if faults is not None:
+        print(f"minor page faults per step, {largest.name} (getrusage, 100 steps): {faults:.1f}")
     print(
         f"best of {args.rounds} interleaved rounds; {platform.processor() or platform.machine()}, "
         f"Python {platform.python_version()}, NumPy {np.__version__}"
@@ -215,6 +218,7 @@ def _measure(args: argparse.Namespace) -> dict[str, Any]:
         "ratios": found,
         "targets": {k: list(v) for k, v in TARGETS.items()},
         "peak_memory_bytes": peak,
+        "page_faults_per_step": faults,
         "rounds": args.rounds,
     }
     return result

@@ -16,7 +16,7 @@ from typing import Any
 
 import gymnasium as gym
 
-__all__ = ["Case", "Measurement", "measure", "peak_memory"]
+__all__ = ["Case", "Measurement", "measure", "page_faults", "peak_memory"]
 
 
 @dataclass(frozen=True)
@@ -126,3 +126,29 @@ def peak_memory(case: Case, *, seed: int = 0) -> int:
     finally:
         tracemalloc.stop()
     return peak
+
+
+def page_faults(case: Case, *, seed: int = 0, warmup: int = 20) -> float | None:
+    """Minor page faults per ``step`` call while stepping ``case``'s environment for
+    ``case.steps`` calls, after ``warmup`` untimed ones (``resource.getrusage``; None where the
+    platform has no ``resource`` module).
+
+    A fault is the kernel mapping in a page of memory the process touches for the first time: a
+    large array allocated afresh on every step and given back to the system on every free costs
+    one per page (4 kB, or 2 MiB where the kernel hands out huge pages; :mod:`multigoal_env.buffers`).
+
+    :param case: the environment.
+    :param seed: the seed of the reset and of the random actions.
+    :param warmup: untimed steps first.
+    """
+    try:
+        import resource
+    except ImportError:  # not POSIX
+        return None
+    runner = _Runner(case, seed)
+    runner.run(warmup)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    runner.run(case.steps)
+    after = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    runner.env.close()
+    return (after - before) / case.steps

@@ -293,6 +293,7 @@ def encode_batch(
     distances: np.ndarray,
     outputs: SafetyOutputs,
     spec: ObservationSpec,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """The observations of a batch, ``(n, obs_dim)``; the same layout as :func:`encode_at`.
 
@@ -303,6 +304,8 @@ def encode_batch(
     :param distances: ``|p - c_i|``, ``(n, m)`` (:func:`multigoal_env.outputs.obstacle_distances`).
     :param outputs: the robots' outputs (``y1``, ``y2``, arrays ``(n,)``).
     :param spec: the slots and the range.
+    :param out: a C-ordered float32 array ``(obs_dim, n)`` to fill (every entry is written); the
+        result is then its transpose, a view. A new one by default.
 
     The heading's cosine and sine are taken in single precision, the precision of the observation
     (so entries may differ from :func:`encode_at`'s in their last bit).
@@ -312,7 +315,12 @@ def encode_batch(
     x, y = states[:, 0], states[:, 1]
     # Filled feature by feature (contiguous rows), each written once into its row where it can be
     # (``out=``: no temporaries to copy), clipped where a bound can bind, handed out as (n, obs_dim).
-    rows = np.empty((spec.size, n), dtype=np.float32)
+    rows = np.empty((spec.size, n), dtype=np.float32) if out is None else out
+    if rows.shape != (spec.size, n) or rows.dtype != np.float32 or not rows.flags.c_contiguous:
+        raise ValueError(
+            f"Expected `out` to be a C-ordered float32 array of shape {(spec.size, n)}, actually: "
+            f"{rows.dtype} {rows.shape}"
+        )
     theta = states[:, 2].astype(np.float32)
     cos_t = np.cos(theta, out=rows[_HEAD_INDEX["cos_heading"]])  # float32: SIMD, the observation's
     sin_t = np.sin(theta, out=rows[_HEAD_INDEX["sin_heading"]])  # precision

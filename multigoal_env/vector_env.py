@@ -10,6 +10,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from multigoal_env.action import make_action_space
+from multigoal_env.buffers import RecycledArray
 from multigoal_env.config import ConfiguredEnv, EnvConfig
 from multigoal_env.disturbance import Disturbance, DisturbanceContext
 from multigoal_env.dynamics import flow
@@ -88,6 +89,12 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
     is reset by the next ``step``, whose action for it is ignored), ``SAME_STEP`` (reset within
     the step, the last observation and info in ``info["final_obs"]`` and ``info["final_info"]``),
     or ``DISABLED`` (reset with ``reset(options={"reset_mask": mask})``).
+
+    **Observations.** Every observation handed out is the caller's: the environment never writes
+    into one a caller still holds (by a name, a view, a buffer export or a container). Once all are
+    dropped its array is filled again for a later step instead of a new one being allocated
+    (:mod:`multigoal_env.buffers`: at N = 8192 a new 852 kB array a step cost 130 to 175 page
+    faults).
 
     **Time limit.** ``max_episode_steps`` (given by ``gymnasium.make_vec`` from the registration)
     truncates each robot's episode, as ``TimeLimit`` does for the single environment.
@@ -180,6 +187,9 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
         self._autoreset = np.zeros(n, dtype=bool)
         self._all = np.ones(n, dtype=bool)
         self._all.flags.writeable = False
+        self._observation_rows = RecycledArray(np.float32)
+        """The observation of every robot, feature by feature; a new one whenever a caller still
+        holds the last (:mod:`multigoal_env.buffers`)."""
 
     # ------------------------------------------------------------------------------------------
     # Draws
@@ -511,7 +521,8 @@ class MultigoalUnicycleVectorEnv(ConfiguredEnv, VectorEnv):
         """The observations of all robots, or of ``rows``."""
         spec = self._config.observation
         if rows is None:
-            return encode_batch(self._states, self._layouts, self._distances, self._outputs, spec)
+            out = self._observation_rows.take((spec.size, self.num_envs))
+            return encode_batch(self._states, self._layouts, self._distances, self._outputs, spec, out)
         outputs = SafetyOutputs(*(value[rows] for value in self._outputs))
         layouts, distances = self._layouts.take(rows), self._distances[rows]
         return encode_batch(self._states[rows], layouts, distances, outputs, spec)

@@ -1,5 +1,6 @@
 """Controller 2, the paper's avoidance law, with its errata."""
 
+import itertools
 import math
 import re
 
@@ -615,8 +616,15 @@ def _way_room_by_hand(avoider, b, scenario, latched):
     return room
 
 
-class _NoWayOn(ObstacleAvoider):
-    """The avoider without the way on from B (the mutant: B on A's side whatever its way)."""
+class _NoPlan(ObstacleAvoider):
+    """The avoider without the way round a cluster (B as the single-obstacle rules give it)."""
+
+    def _round_the_cluster(self, rows, way, goal, obstacles, others):
+        return None
+
+
+class _NoWayOn(_NoPlan):
+    """The avoider without the way on from B either (the mutant: B on A's side whatever its way)."""
 
     def _onward(self, a, goal, center, far, b, obstacles, others):
         return b
@@ -645,7 +653,7 @@ def test_b_goes_round_the_other_way_exactly_where_its_way_on_is_walled_and_the_o
                 continue  # inside another release disk
             compared += 1
             for clearing_margin in (0.0, margin):
-                taken = ObstacleAvoider(clearing_margin=clearing_margin)
+                taken = _NoPlan(clearing_margin=clearing_margin)  # (the way round: tests below)
                 natural = _NoWayOn(clearing_margin=clearing_margin)
                 taken.reset((*a, 0.0), scenario)
                 natural.reset((*a, 0.0), scenario)
@@ -699,3 +707,103 @@ def test_with_a_clearing_margin_every_activation_gets_the_clearing_distance(bear
     clear = clearing_distance(a, goal, c, reach, min_angle=wide.min_angle)
     assert wide.latch_distance(a, goal, c, rho, big_r) == pytest.approx(max(0.555, clear), abs=1e-12)
     assert clear > 0.7
+
+
+# ---------------------------------------------------------------------------------------------
+# The way round a cluster
+
+
+WALL = Scenario(
+    goal=(0.0, 0.0),
+    obstacles=tuple(Obstacle((x, 1.2), 0.25, 0.3) for x in (-1.0, 0.0, 1.0)),
+    name="wall",
+)
+"""Three obstacles 1 m apart in a row between a start above the middle one and the goal: 0.4 m
+between their release disks, less than the ways a clearing margin of 0.265 asks of two."""
+
+
+def _way_of(avoider, state, scenario=WALL):
+    avoider.reset(state, scenario)
+    row = avoider._latch[0]
+    count = int(row[7])
+    return row, np.concatenate([row[4:6][None], row[8 : 8 + 2 * count].reshape(-1, 2)])
+
+
+def test_where_the_way_on_is_walled_b_is_the_first_waypoint_of_the_way_round_the_cluster():
+    from agents.way_planner import plan_way
+
+    avoider = ObstacleAvoider(clearing_margin=0.265)
+    state = (0.05, 1.75, -math.pi / 2)  # in front of the gap, the goal straight through it
+    row, way = _way_of(avoider, state)
+    rows = np.array(WALL.rows)
+    radii = avoider.way_radius(WALL.goal, (rows[:, 0], rows[:, 1]), rows[:, 2], rows[:, 3])
+    assert radii[0] + radii[1] > 1.0 and radii[1] + radii[2] > 1.0  # both gaps closed for them
+    expected = plan_way(state[:2], WALL.goal, rows[:, :2], radii)
+    assert len(expected) >= 2
+    np.testing.assert_array_equal(way, expected[: len(way)])
+    # Every leg, A -> B -> ... -> the goal, keeps out of every way radius (from A, no deeper).
+    points = [state[:2], *way, WALL.goal]
+    for k, (p, q) in enumerate(itertools.pairwise(points)):
+        for (cx, cy, _, _), radius in zip(WALL.rows, radii):
+            limit = min(radius, math.dist(state[:2], (cx, cy))) if k == 0 else radius
+            assert _segment_distance_by_hand(p, q, (cx, cy)) >= limit - 1e-9
+    # Without it, B is one about the latched obstacle, whose way on runs into the other's radius.
+    plain = _NoPlan(clearing_margin=0.265)
+    plain.reset(state, WALL)
+    assert not np.allclose(plain.target, avoider.target)
+    c = tuple(float(v) for v in plain._latch[0, :2])
+    assert _way_room_by_hand(plain, tuple(plain.target), WALL, c) < 0.0
+
+
+def test_without_a_clearing_margin_or_a_walled_way_there_is_no_way_round():
+    # The nominal model: the paper's rows of 7. A clearing margin with the way on free: no waypoint.
+    nominal = ObstacleAvoider()
+    nominal.reset((0.05, 1.75, 0.0), WALL)
+    assert nominal._latch.shape == (1, 7)
+    wide = ObstacleAvoider(clearing_margin=0.265)
+    wide.reset((-1.6, 1.2, 0.0), WALL)  # beside the wall: the way to the goal is open
+    assert wide._latch.shape == (1, 8 + 2 * 11) and wide._latch[0, 7] == 0.0
+    plain = _NoPlan(clearing_margin=0.265)
+    plain.reset((-1.6, 1.2, 0.0), WALL)
+    assert np.array_equal(wide.target, plain.target)
+
+
+def test_the_law_follows_the_way_leg_by_leg():
+    from agents.obstacle_avoider import _leg
+
+    avoider = ObstacleAvoider(clearing_margin=0.265)
+    state = (0.05, 1.75, -math.pi / 2)
+    row, way = _way_of(avoider, state)
+    latch = row[None]
+    points = np.concatenate([np.array(state[:2])[None], way])
+
+    def leg_at(p):
+        a_x, a_y, b_x, b_y = (float(v[0]) for v in _leg(latch, np.array([p[0]]), np.array([p[1]])))
+        return (a_x, a_y), (b_x, b_y)
+
+    for k in range(len(points) - 1):
+        middle = 0.5 * (points[k] + points[k + 1])
+        assert leg_at(middle) == (tuple(points[k]), tuple(points[k + 1]))
+    beyond = points[-1] + (points[-1] - points[-2])  # past the last waypoint's line: the last leg
+    assert leg_at(beyond) == (tuple(points[-2]), tuple(points[-1]))
+    # The hold: the time of every leg, each with its turn.
+    lengths = np.linalg.norm(np.diff(points, axis=0), axis=1).sum()
+    reach = max(math.dist(state[:2], row[:2]), 0.125)
+    expected = len(way) * avoider._turn_time() + lengths / (reach * math.cos(avoider.epsilon * math.pi))
+    assert avoider.hold_time(latch, 0.25)[0] == pytest.approx(expected, rel=1e-12)
+
+
+def test_on_the_way_round_the_hold_lasts_while_any_obstacle_walls_the_way_on():
+    avoider = ObstacleAvoider(clearing_margin=0.265)
+    state = (0.05, 1.75, -math.pi / 2)
+    row, way = _way_of(avoider, state)
+    from agents.obstacle_avoider import _one_layout
+
+    layout = _one_layout(WALL)
+    on_the_way = 0.5 * (way[0] + way[1])
+    held = avoider.holds_batch(np.array([[*on_the_way, 0.0]]), row[None], layout, np.array([0.5]))
+    assert held[0]  # the way from there to the goal is still walled
+    late = avoider.holds_batch(np.array([[*on_the_way, 0.0]]), row[None], layout, np.array([1e3]))
+    assert not late[0]  # for at most the hold time
+    past = way[-1] + 0.01 * (way[-1] - way[-2])
+    assert not avoider.holds_batch(np.array([[*past, 0.0]]), row[None], layout, np.array([0.5]))[0]

@@ -111,28 +111,40 @@ def test_about_every_clutter_obstacle_of_two_layouts_every_run_reaches_the_goal_
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("dt", "bound"), [(0.05, 0.25), (0.05, 0.5), (0.2, 0.25)])
+@pytest.mark.parametrize(("dt", "bound"), [(0.05, 0.25), (0.05, 0.5), (0.2, 0.25), (0.2, 0.5)])
 def test_about_every_clutter_obstacle_under_a_bounded_uniform_disturbance_every_run_reaches_the_goal(
     dt, bound
 ):
-    # docs/liveness_clutter-stdout.md: every run of the three layouts at these. Not yet at
-    # dt = 0.2 under 0.5: there 6 of the 768 runs were still short of the goal after 120 s (91
-    # before the way on from B; README, liveness: not yet live in clutter at dt = 0.2 under
-    # D = 0.5).
+    # docs/liveness_clutter-stdout.md: every run of the three layouts. At dt = 0.2 under 0.5, 6
+    # of the 768 runs were still short of the goal after 120 s before the way round a cluster
+    # (91 before the way on from B), all below the closed gap of the third layout.
     disturbance = UniformDisturbance(speed=bound, turn_rate=bound)
-    for scenario, starts in clutter_band(layouts=2):
-        check_live(run(starts, dt, disturbance, scenario=scenario, seconds=60.0))
+    groups, seconds = _clutter_cell(dt, bound)
+    for scenario, starts in groups:
+        check_live(run(starts, dt, disturbance, scenario=scenario, seconds=seconds))
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("dt", "bias"), [(0.05, 0.25), (0.05, 0.5), (0.2, 0.25)])
+@pytest.mark.parametrize(("dt", "bias"), [(0.05, 0.25), (0.05, 0.5), (0.2, 0.25), (0.2, 0.5)])
 def test_in_clutter_under_a_constant_bias_every_run_ends_where_the_controller_alone_ends(dt, bias):
-    # Not yet at dt = 0.2 under 0.5 (README, liveness: runs end up to 2.02 m from the goal).
-    groups = clutter_band(layouts=2)
-    alone = measure(dt, "bias", bias, supervised=False, scenario="clutter", starts=groups)
-    supervised = measure(dt, "bias", bias, supervised=True, scenario="clutter", starts=groups)
+    # At dt = 0.2 under 0.5 runs ended up to 2.02 m from the goal before the way round a
+    # cluster (alone: 0.50), all in the third layout: that one is run there.
+    groups, seconds = _clutter_cell(dt, bias)
+    alone = measure(dt, "bias", bias, supervised=False, scenario="clutter", starts=groups, seconds=seconds)
+    supervised = measure(
+        dt, "bias", bias, supervised=True, scenario="clutter", starts=groups, seconds=seconds
+    )
     assert alone.violating > 0 and supervised.violating == 0
     assert supervised.final_max <= alone.final_max + 0.01
+
+
+def _clutter_cell(dt, bound):
+    """The layouts and time limit of a slow clutter test: the first two layouts for 60 s; at
+    dt = 0.2 under 0.5 the third (where every run short before the way round a cluster was) for
+    the benchmark's 120 s."""
+    if (dt, bound) == (0.2, 0.5):
+        return clutter_band()[2:], 120.0
+    return clutter_band(layouts=2), 60.0
 
 
 BEHIND = 65
@@ -211,17 +223,74 @@ def test_by_a_gap_the_certificate_does_not_pass_the_supervised_run_goes_round_an
     assert trajectory.switches.sum() <= 5
 
 
+def _without_the_way_round(monkeypatch):
+    from agents import ObstacleAvoider
+
+    monkeypatch.setattr(
+        ObstacleAvoider, "_round_the_cluster", lambda self, rows, way, goal, obstacles, others: None
+    )
+
+
 def test_without_the_way_on_from_b_the_run_by_the_narrow_gap_ping_pongs(monkeypatch):
     # The mutant the test above must catch: each activation's B lay on the gap's side, the way
     # from it through the gap was refused, and the robot went from one obstacle's avoider to the
-    # other's (190 switches in 120 s, 0.97 m from the goal at the end; 3 with it).
+    # other's (190 switches in 120 s, 0.97 m from the goal at the end; 3 with it). The way round
+    # the cluster (below) goes round the gap too: the mutant takes out both.
     from agents import ObstacleAvoider
 
     monkeypatch.setattr(
         ObstacleAvoider, "_onward", lambda self, a, goal, center, far, b, obstacles, others: b
     )
+    _without_the_way_round(monkeypatch)
     trajectory = by_a_narrow_gap()
     assert not trajectory.success and trajectory.switches.sum() > 100
+
+
+CLOSED_GAP = {"uniform": 49, "bias": 275}
+"""Starts of the third clutter layout below the gap of :data:`CORRIDOR`, where the way on from
+every B about either obstacle is walled by the other: at dt = 0.2 under 0.5, 49 ended 1.55 m
+short of the goal under a uniform disturbance, and 275 2.02 m from it under a bias (alone: 0.50),
+before the way round the cluster."""
+
+
+def by_the_closed_gap(model, supervised=True):
+    """Start :data:`CLOSED_GAP` ``[model]`` at dt = 0.2 under 0.5, as benchmarks.liveness runs it
+    (seeded by its index), supervised or alone."""
+    from agents import GoalStabilizer
+    from agents.recording import record_episode
+    from multigoal_env import ConstantBiasDisturbance, MultigoalUnicycleEnv
+    from wrappers import SupervisorWrapper
+
+    scenario, starts = clutter_band()[2]
+    kind = UniformDisturbance if model == "uniform" else ConstantBiasDisturbance
+    env = MultigoalUnicycleEnv(
+        scenario=scenario, dt=0.2, disturbance=kind(speed=0.5, turn_rate=0.5), terminate_on_violation=False
+    )
+    env = SupervisorWrapper(env) if supervised else env
+    policy = GoalStabilizer(scaling=env.unwrapped.action_scaling)
+    index = CLOSED_GAP[model]
+    return record_episode(env, policy, seed=index, options={"state": starts[index]}, max_steps=600)
+
+
+def test_below_a_closed_gap_the_supervised_run_goes_round_the_cluster_and_reaches_the_goal():
+    # The way on from B is walled on both sides of the latched obstacle: the avoider takes the
+    # planned way round the cluster (ObstacleAvoider, the way round a cluster) and follows it leg
+    # by leg, holding mode 2 while any obstacle walls the straight way on.
+    trajectory = by_the_closed_gap("uniform")
+    assert trajectory.success and trajectory.clearance.min() >= 0.0
+    assert trajectory.switches.sum() <= 5
+
+
+def test_below_a_closed_gap_under_a_bias_the_supervised_run_ends_where_the_controller_alone_ends():
+    check_ends_where_alone_ends(by_the_closed_gap("bias", supervised=False), by_the_closed_gap("bias"))
+
+
+def test_without_the_way_round_the_runs_below_the_closed_gap_stay_short(monkeypatch):
+    # The mutant the two tests above must catch (the avoider before the way round a cluster).
+    _without_the_way_round(monkeypatch)
+    assert not by_the_closed_gap("uniform").success
+    with pytest.raises(AssertionError):
+        check_ends_where_alone_ends(by_the_closed_gap("bias", supervised=False), by_the_closed_gap("bias"))
 
 
 GAP = 7

@@ -1,0 +1,121 @@
+r"""The shortest way to the goal round a cluster of obstacles: a visibility graph on a few disks.
+
+The obstacle avoider aims at one target point B about the obstacle it latched. In clutter under
+a declared disturbance bound, two obstacles can stand closer than the ways the shield's
+certificate asks of both (:meth:`agents.ObstacleAvoider.way_radius`): the gap between them is
+closed, and no B about either obstacle has a straight way on to the goal; a robot in front of
+the gap went from one obstacle's avoider to the other's and back. :func:`plan_way` gives the
+avoider a way round the whole cluster instead.
+
+*The problem.* Given a start :math:`A`, the goal :math:`g` and disks :math:`(c_k, s_k)`, find a
+shortest polygonal way from :math:`A` to :math:`g` that enters no open disk. Each disk is
+replaced by the regular polygon of ``sides`` vertices circumscribed about it (its vertices at
+:math:`s_k / \cos(\pi/\text{sides})` from :math:`c_k`, so every edge of the polygon lies outside
+the disk, touching it at its middle); a vertex inside another disk is dropped. The nodes are
+:math:`A`, :math:`g` and the vertices left; two nodes are joined when the segment between them
+keeps at least :math:`s_k` from every :math:`c_k`; Dijkstra's algorithm on the lengths gives the
+way. The way found is at most :math:`1/\cos(\pi/\text{sides})` longer than the shortest way
+round the disks (2 % with 16 sides), and it is a way: every segment of it keeps out of every disk.
+
+*Starts and goals inside a disk.* The avoider plans from its activation point, which the shield
+takes close to an obstacle, often within its way radius, and in a closed gap within two. A
+segment from :math:`A` must keep at least :math:`\min(s_k, |A - c_k|)` from :math:`c_k`: it may
+start inside a disk but never goes deeper into it; the same for the segments into the goal.
+
+The disks are few (a clutter layout has at most six obstacles), so the graph has at most about a
+hundred nodes: building and searching it takes about a millisecond, once per activation, and only
+for activations whose straight way on is walled.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["SIDES", "plan_way"]
+
+SIDES = 16
+"""Vertices of the polygon that replaces each disk."""
+
+_SLACK = 1e-9
+"""[m] Rounding allowed in the tests of a segment against a disk."""
+
+
+def _segment_distances(p: np.ndarray, q: np.ndarray, centers: np.ndarray) -> np.ndarray:
+    """``|c_k - segment(p_i, q_i)|``: ``p``, ``q`` ``(..., 2)``, ``centers`` ``(m, 2)`` -> ``(..., m)``."""
+    u = (q - p)[..., None, :]
+    w = centers - p[..., None, :]
+    length2 = np.sum(u * u, axis=-1)
+    t = np.clip(np.sum(w * u, axis=-1) / np.maximum(length2, 1e-300), 0.0, 1.0)
+    return np.hypot(w[..., 0] - t * u[..., 0], w[..., 1] - t * u[..., 1])
+
+
+def plan_way(
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    centers: np.ndarray,
+    radii: np.ndarray,
+    *,
+    sides: int = SIDES,
+) -> np.ndarray | None:
+    """The way from ``start`` to ``goal`` round the disks, as its waypoints between them.
+
+    :param start: the start :math:`A` [m].
+    :param goal: the goal :math:`g` [m].
+    :param centers: the disks' centres ``(m, 2)`` [m].
+    :param radii: their radii ``(m,)`` [m]; a disk of radius 0 or less is left out.
+    :param sides: the polygon's vertices per disk (at least 3).
+    :return: the waypoints ``(k, 2)`` in order (``k = 0``: the straight way is free), or None when
+        no way round the disks exists (the goal enclosed, or the start).
+    """
+    centers = np.asarray(centers, dtype=np.float64).reshape(-1, 2)
+    radii = np.asarray(radii, dtype=np.float64).reshape(-1)
+    real = radii > 0.0
+    centers, radii = centers[real], radii[real]
+    a = np.asarray(start, dtype=np.float64)
+    g = np.asarray(goal, dtype=np.float64)
+    from_start = np.minimum(radii, np.hypot(*(a - centers).T)) - _SLACK
+    into_goal = np.minimum(radii, np.hypot(*(g - centers).T)) - _SLACK
+    inner = radii - _SLACK
+    if len(radii) == 0 or np.all(_segment_distances(a, g, centers) >= np.minimum(from_start, into_goal)):
+        return np.zeros((0, 2))
+    angles = 2.0 * math.pi * np.arange(sides) / sides
+    ring = np.stack([np.cos(angles), np.sin(angles)], axis=-1) / math.cos(math.pi / sides)
+    vertices = (centers[:, None, :] + radii[:, None, None] * ring).reshape(-1, 2)
+    outside = np.all(np.hypot(*(vertices[:, None, :] - centers).transpose(2, 0, 1)) >= inner, axis=1)
+    nodes = np.concatenate([a[None], vertices[outside], g[None]])
+    n = len(nodes)
+    # Which pairs see each other: each segment's least distance to every centre, against the
+    # disk's radius (from the start and into the goal: the exemptions above).
+    distances = _segment_distances(nodes[:, None, :], nodes[None, :, :], centers)  # (n, n, m)
+    need = np.broadcast_to(inner, (n, n, len(radii))).copy()
+    need[0, :] = np.minimum(need[0, :], from_start)
+    need[:, 0] = np.minimum(need[:, 0], from_start)
+    need[-1, :] = np.minimum(need[-1, :], into_goal)
+    need[:, -1] = np.minimum(need[:, -1], into_goal)
+    visible = np.all(distances >= need, axis=-1)
+    lengths = np.where(visible, np.hypot(*(nodes[:, None, :] - nodes[None, :, :]).transpose(2, 0, 1)), np.inf)
+    np.fill_diagonal(lengths, np.inf)
+    # Dijkstra from node 0 to node n - 1 on the dense graph.
+    best = np.full(n, np.inf)
+    best[0] = 0.0
+    previous = np.full(n, -1)
+    done = np.zeros(n, dtype=bool)
+    while True:
+        current = int(np.argmin(np.where(done, np.inf, best)))
+        if done[current] or not math.isfinite(best[current]):
+            return None
+        if current == n - 1:
+            break
+        done[current] = True
+        through = best[current] + lengths[current]
+        better = ~done & (through < best)
+        best[better] = through[better]
+        previous[better] = current
+    way = []
+    node = previous[n - 1]
+    while node > 0:
+        way.append(nodes[node])
+        node = previous[node]
+    return np.array(way[::-1]).reshape(-1, 2)

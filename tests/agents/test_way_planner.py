@@ -1,0 +1,105 @@
+"""The way round a cluster: a visibility graph on circumscribed polygons, checked against closed
+forms and by walking every segment of the way."""
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from agents.way_planner import SIDES, plan_way
+
+
+def segment_distance(p, q, c):
+    u = np.subtract(q, p)
+    length2 = float(u @ u)
+    t = 0.0 if length2 == 0.0 else min(1.0, max(0.0, float(np.subtract(c, p) @ u) / length2))
+    return math.dist(c, np.add(p, t * u))
+
+
+def check_way(start, goal, centers, radii, way, slack=1e-9):
+    """Every segment keeps out of every disk (from the start and into the goal: no deeper than
+    they are)."""
+    points = [tuple(start), *map(tuple, way), tuple(goal)]
+    for k, (p, q) in enumerate(itertools.pairwise(points)):
+        for c, radius in zip(centers, radii):
+            limit = radius
+            if k == 0:
+                limit = min(limit, math.dist(start, c))
+            if k == len(points) - 2:
+                limit = min(limit, math.dist(goal, c))
+            assert segment_distance(p, q, c) >= limit - slack
+    return sum(math.dist(p, q) for p, q in itertools.pairwise(points))
+
+
+def test_a_free_straight_way_has_no_waypoint():
+    way = plan_way((0.0, 3.0), (0.0, 0.0), np.array([[2.0, 1.5]]), np.array([0.5]))
+    assert way.shape == (0, 2)
+    assert plan_way((0.0, 3.0), (0.0, 0.0), np.zeros((0, 2)), np.zeros(0)).shape == (0, 2)
+
+
+@pytest.mark.parametrize("radius", [0.3, 0.6, 1.0])
+def test_round_one_disk_the_way_is_within_the_polygons_factor_of_the_shortest(radius):
+    # Start and goal on either side of a disk about the origin: the shortest way is tangent,
+    # arc, tangent (closed form); the polygon's way is no shorter and at most 1/cos(pi/SIDES)
+    # longer.
+    start, goal, center = (0.0, 2.0), (0.0, -2.0), (0.0, 0.0)
+    way = plan_way(start, goal, np.array([center]), np.array([radius]))
+    length = check_way(start, goal, [center], [radius], way)
+    d = 2.0
+    tangent = math.sqrt(d * d - radius * radius)
+    arc = radius * (math.pi - 2.0 * math.acos(radius / d))
+    shortest = 2.0 * tangent + arc
+    assert shortest - 1e-9 <= length <= shortest / math.cos(math.pi / SIDES)
+
+
+def test_a_closed_gap_is_gone_round_and_an_open_one_is_passed():
+    centers = np.array([[-0.5, 1.0], [0.5, 1.0]])
+    start, goal = (0.0, 2.5), (0.0, 0.0)
+    closed = plan_way(start, goal, centers, np.array([0.6, 0.6]))  # the disks overlap
+    assert len(closed) > 0 and np.all(np.abs(closed[:, 0]) > 0.5)  # every waypoint outside the gap
+    check_way(start, goal, centers, [0.6, 0.6], closed)
+    assert plan_way(start, goal, centers, np.array([0.3, 0.3])).shape == (0, 2)  # through the gap
+
+
+def test_an_enclosed_goal_has_no_way():
+    angles = 2.0 * math.pi * np.arange(8) / 8
+    ring = 1.5 * np.stack([np.cos(angles), np.sin(angles)], axis=-1)
+    assert plan_way((4.0, 0.0), (0.0, 0.0), ring, np.full(8, 0.7)) is None
+    assert plan_way((0.0, 0.0), (4.0, 0.0), ring, np.full(8, 0.7)) is None  # an enclosed start
+
+
+def test_from_inside_a_disk_the_way_goes_no_deeper():
+    # The avoider plans from its activation point, often within a way radius (in a closed gap,
+    # two): the first segment may start inside a disk but never comes closer to its centre.
+    centers = np.array([[-0.5, 1.0], [0.5, 1.0]])
+    start = (0.05, 1.3)  # inside both disks of radius 0.6
+    way = plan_way(start, (0.0, 0.0), centers, np.array([0.6, 0.6]))
+    assert len(way) > 0
+    check_way(start, (0.0, 0.0), centers, [0.6, 0.6], way)
+
+
+def test_disks_of_radius_zero_are_left_out():
+    way = plan_way((0.0, 2.0), (0.0, -2.0), np.array([[0.0, 0.0], [5.0, 5.0]]), np.array([0.0, 1.0]))
+    assert way.shape == (0, 2)
+
+
+disks = st.lists(
+    st.tuples(st.floats(-2.0, 2.0), st.floats(-2.0, 2.0), st.floats(0.05, 0.8)), min_size=1, max_size=6
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(disks=disks, start=st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0)))
+def test_every_way_found_keeps_out_of_every_disk(disks, start):
+    centers = np.array([d[:2] for d in disks])
+    radii = np.array([d[2] for d in disks])
+    goal = (0.0, -3.5)
+    assume(
+        all(math.dist(start, c) > r + 1e-3 and math.dist(goal, c) > r + 1e-3 for c, r in zip(centers, radii))
+    )
+    way = plan_way(start, goal, centers, radii)
+    if way is not None:
+        check_way(start, goal, centers, radii, way)
