@@ -14,8 +14,13 @@ replaced by the regular polygon of ``sides`` vertices circumscribed about it (it
 the disk, touching it at its middle); a vertex inside another disk is dropped. The nodes are
 :math:`A`, :math:`g` and the vertices left; two nodes are joined when the segment between them
 keeps at least :math:`s_k` from every :math:`c_k`; Dijkstra's algorithm on the lengths gives the
-way. The way found is at most :math:`1/\cos(\pi/\text{sides})` longer than the shortest way
-round the disks (2 % with 16 sides), and it is a way: every segment of it keeps out of every disk.
+way. Every segment of it keeps out of every disk. Round disks whose gaps are wide against the
+polygons' corners it is at most :math:`1/\cos(\pi/\text{sides})` longer than the shortest way
+(2 % with 16 sides; within 0.8 % of the closed form round one disk, and within that factor of a
+256-gon's way in 400 random layouts of up to six, in a red-team run); through a gap narrower than
+about :math:`s_k (1/\cos(\pi/\text{sides}) - 1)` the vertices fall inside the neighbour and
+the way goes round both disks (two unit disks 1 cm apart: 5.95 m against 4.18 m): it is a way,
+not always the shortest.
 
 *Starts and goals inside a disk.* The avoider plans from its activation point, which the shield
 takes close to an obstacle, often within its way radius, and in a closed gap within two. A
@@ -23,8 +28,11 @@ segment from :math:`A` must keep at least :math:`\min(s_k, |A - c_k|)` from :mat
 start inside a disk but never goes deeper into it; the same for the segments into the goal.
 
 The disks are few (a clutter layout has at most six obstacles), so the graph has at most about a
-hundred nodes: building and searching it takes about a millisecond, once per activation, and only
-for activations whose straight way on is walled.
+hundred nodes: building and searching it takes a few milliseconds, once per activation, and only
+for activations whose straight way on is walled. The visibility test runs disk by disk, so its
+memory grows as the square of the nodes, not their square times the disks; with more than
+:data:`MOST_DISKS` disks no way is planned (None), as the time grows as the square of the nodes
+times the disks (about a second at 40).
 """
 
 from __future__ import annotations
@@ -33,10 +41,12 @@ import math
 
 import numpy as np
 
-__all__ = ["SIDES", "plan_way"]
+__all__ = ["MOST_DISKS", "SIDES", "plan_way"]
 
 SIDES = 16
 """Vertices of the polygon that replaces each disk."""
+MOST_DISKS = 16
+"""The most disks a way is planned round (:func:`plan_way` returns None beyond)."""
 
 _SLACK = 1e-9
 """[m] Rounding allowed in the tests of a segment against a disk."""
@@ -67,7 +77,8 @@ def plan_way(
     :param radii: their radii ``(m,)`` [m]; a disk of radius 0 or less is left out.
     :param sides: the polygon's vertices per disk (at least 3).
     :return: the waypoints ``(k, 2)`` in order (``k = 0``: the straight way is free), or None when
-        no way round the disks exists (the goal enclosed, or the start).
+        no way round the disks exists (the goal enclosed, or the start), or when the straight way
+        is not free and there are more than :data:`MOST_DISKS` disks.
     """
     centers = np.asarray(centers, dtype=np.float64).reshape(-1, 2)
     radii = np.asarray(radii, dtype=np.float64).reshape(-1)
@@ -80,6 +91,8 @@ def plan_way(
     inner = radii - _SLACK
     if len(radii) == 0 or np.all(_segment_distances(a, g, centers) >= np.minimum(from_start, into_goal)):
         return np.zeros((0, 2))
+    if len(radii) > MOST_DISKS:
+        return None
     angles = 2.0 * math.pi * np.arange(sides) / sides
     ring = np.stack([np.cos(angles), np.sin(angles)], axis=-1) / math.cos(math.pi / sides)
     vertices = (centers[:, None, :] + radii[:, None, None] * ring).reshape(-1, 2)
@@ -88,13 +101,14 @@ def plan_way(
     n = len(nodes)
     # Which pairs see each other: each segment's least distance to every centre, against the
     # disk's radius (from the start and into the goal: the exemptions above).
-    distances = _segment_distances(nodes[:, None, :], nodes[None, :, :], centers)  # (n, n, m)
-    need = np.broadcast_to(inner, (n, n, len(radii))).copy()
-    need[0, :] = np.minimum(need[0, :], from_start)
-    need[:, 0] = np.minimum(need[:, 0], from_start)
-    need[-1, :] = np.minimum(need[-1, :], into_goal)
-    need[:, -1] = np.minimum(need[:, -1], into_goal)
-    visible = np.all(distances >= need, axis=-1)
+    visible = np.ones((n, n), dtype=bool)
+    for k in range(len(radii)):  # disk by disk: (n, n) arrays only
+        distance = _segment_distances(nodes[:, None, :], nodes[None, :, :], centers[k : k + 1])[..., 0]
+        need = np.full((n, n), inner[k])
+        need[0, :] = need[:, 0] = min(inner[k], from_start[k])
+        need[-1, :] = need[:, -1] = min(inner[k], into_goal[k])
+        need[0, -1] = need[-1, 0] = min(inner[k], from_start[k], into_goal[k])
+        visible &= distance >= need
     lengths = np.where(visible, np.hypot(*(nodes[:, None, :] - nodes[None, :, :]).transpose(2, 0, 1)), np.inf)
     np.fill_diagonal(lengths, np.inf)
     # Dijkstra from node 0 to node n - 1 on the dense graph.

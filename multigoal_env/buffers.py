@@ -24,9 +24,18 @@ import numpy as np
 
 __all__ = ["RecycledArray"]
 
-_OWN_REFERENCES = 3
-"""``sys.getrefcount`` of a pooled array in :meth:`RecycledArray.take` when nothing else holds
-it: the pool's list, the loop's name, and the call's argument."""
+
+def _references(pool: list[np.ndarray]) -> list[int]:
+    """``sys.getrefcount`` of each array of ``pool``, counted the one way :meth:`RecycledArray.take`
+    and the calibration below both use."""
+    return [sys.getrefcount(array) for array in pool]
+
+
+_OWN_REFERENCES = _references([np.empty(0)])[0]
+"""What :func:`_references` counts for an array that only its pool refers to (the pool's list,
+the loop's name and the call's argument: 3 on CPython 3.10 to 3.13). Measured here rather than
+written down, so that an interpreter that counts its own references differently (newer ones
+borrow some) cannot make a held array look free."""
 
 
 class RecycledArray:
@@ -57,10 +66,11 @@ class RecycledArray:
     def take(self, shape: tuple[int, ...]) -> np.ndarray:
         """An uninitialised C-ordered array of ``shape``: a kept one that no one else refers to
         (the caller must write every entry), else a new one, kept in place of the oldest."""
-        for array in self._pool:
+        pool = self._pool
+        for array, references in zip(pool, _references(pool)):
             # (An array that does not own its memory is never handed out again: a view of it
             # refers to the memory's owner, not to it, and would not be counted.)
-            if array.shape == shape and array.flags.owndata and sys.getrefcount(array) <= _OWN_REFERENCES:
+            if array.shape == shape and array.flags.owndata and references <= _OWN_REFERENCES:
                 return array
         array = np.empty(shape, dtype=self.dtype)
         self._pool = [*self._pool[-(self.keep - 1) :], array] if self.keep > 1 else [array]

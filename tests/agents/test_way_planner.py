@@ -103,3 +103,15 @@ def test_every_way_found_keeps_out_of_every_disk(disks, start):
     way = plan_way(start, goal, centers, radii)
     if way is not None:
         check_way(start, goal, centers, radii, way)
+
+
+def test_beyond_the_most_disks_no_way_is_planned():
+    # The time grows as the square of the nodes times the disks: past MOST_DISKS the planner
+    # gives up (the avoider keeps its B), unless the straight way is free.
+    from agents.way_planner import MOST_DISKS
+
+    many = np.array([[x, 1.0] for x in np.linspace(-8.0, 8.0, MOST_DISKS + 1)])
+    radii = np.full(len(many), 0.3)
+    assert plan_way((0.0, 2.0), (0.0, 0.0), many, radii) is None
+    assert plan_way((0.0, 2.0), (0.0, 0.0), many[:MOST_DISKS], radii[:MOST_DISKS]) is not None
+    assert plan_way((20.0, 2.0), (20.0, 0.0), many, radii).shape == (0, 2)  # far from them all
