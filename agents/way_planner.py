@@ -80,8 +80,20 @@ def plan_way(
         no way round the disks exists (the goal enclosed, or the start), or when the straight way
         is not free and there are more than :data:`MOST_DISKS` disks.
     """
-    centers = np.asarray(centers, dtype=np.float64).reshape(-1, 2)
-    radii = np.asarray(radii, dtype=np.float64).reshape(-1)
+    if isinstance(sides, bool) or not isinstance(sides, int) or sides < 3:
+        raise ValueError(f"Expected `sides` to be an int >= 3, actually: {sides!r}")
+    centers = np.asarray(centers, dtype=np.float64)
+    radii = np.asarray(radii, dtype=np.float64)
+    if centers.ndim != 2 or centers.shape[1] != 2 or radii.shape != centers.shape[:1]:
+        raise ValueError(
+            f"Expected `centers` of shape (m, 2) and `radii` of shape (m,), actually: {centers.shape} "
+            f"and {radii.shape}"
+        )
+    for name, value in (("start", start), ("goal", goal)):
+        if np.shape(value) != (2,) or not np.all(np.isfinite(value)):
+            raise ValueError(f"Expected `{name}` to be two finite numbers, actually: {value!r}")
+    if not (np.all(np.isfinite(centers)) and np.all(np.isfinite(radii))):
+        raise ValueError("Expected finite `centers` and `radii`")
     real = radii > 0.0
     centers, radii = centers[real], radii[real]
     a = np.asarray(start, dtype=np.float64)

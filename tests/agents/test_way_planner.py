@@ -115,3 +115,27 @@ def test_beyond_the_most_disks_no_way_is_planned():
     assert plan_way((0.0, 2.0), (0.0, 0.0), many, radii) is None
     assert plan_way((0.0, 2.0), (0.0, 0.0), many[:MOST_DISKS], radii[:MOST_DISKS]) is not None
     assert plan_way((20.0, 2.0), (20.0, 0.0), many, radii).shape == (0, 2)  # far from them all
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"sides": 2}, r"Expected `sides` to be an int >= 3, actually: 2"),
+        ({"centers": np.zeros((2, 3))}, r"Expected `centers` of shape \(m, 2\) and `radii` of shape \(m,\)"),
+        ({"radii": np.ones(3)}, r"actually: \(2, 2\) and \(3,\)"),
+        ({"start": (0.0, np.nan)}, r"Expected `start` to be two finite numbers"),
+        ({"goal": (1.0,)}, r"Expected `goal` to be two finite numbers"),
+        ({"radii": np.array([np.inf, 1.0])}, r"Expected finite `centers` and `radii`"),
+    ],
+)
+def test_bad_arguments_are_named(kwargs, message):
+    arguments = {
+        "start": (0.0, 3.0),
+        "goal": (0.0, 0.0),
+        "centers": np.array([[0.0, 1.5], [2.0, 2.0]]),
+        "radii": np.ones(2),
+    }
+    arguments.update(kwargs)
+    sides = arguments.pop("sides", SIDES)
+    with pytest.raises(ValueError, match=message):
+        plan_way(arguments["start"], arguments["goal"], arguments["centers"], arguments["radii"], sides=sides)
