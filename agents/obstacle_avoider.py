@@ -321,7 +321,9 @@ class ObstacleAvoider(AnalyticPolicy):
       the way round a cluster (next) takes them round. Without a declared bound nothing changes.
     * **The way round a cluster (under a declared bound).** Where the way on from the B of the
       rules above is still walled by another obstacle (the gap closed on both sides of the
-      latched obstacle), a single B about it cannot lead on to the goal. B is then the first
+      latched obstacle), or by the latched obstacle itself (a B that fell back to the paper's
+      short step, or that was turned outwards, in a layout of two or more), a single B about it
+      cannot lead on to the goal. B is then the first
       waypoint of the shortest way from A to the goal round every obstacle's
       :meth:`way_radius` (:func:`agents.way_planner.plan_way`: a visibility graph on the
       polygons circumscribed about those disks; from A, which may lie within them, no segment
@@ -692,7 +694,7 @@ class ObstacleAvoider(AnalyticPolicy):
             return rows
         way = np.zeros((len(x), 1 + 2 * (_WAYPOINTS - 1)))
         if centers.shape[1] > 1:
-            self._round_the_cluster(rows, way, goal_xy, (centers, rho, big_r), others)
+            self._round_the_cluster(rows, way, goal_xy, (centers, rho, big_r), rho > 0.0)
         return np.concatenate([rows, way], axis=1)
 
     def _round_the_cluster(
@@ -701,15 +703,20 @@ class ObstacleAvoider(AnalyticPolicy):
         way: np.ndarray,
         goal: Point,
         obstacles: tuple[np.ndarray, np.ndarray, np.ndarray],
-        others: np.ndarray,
+        walls: np.ndarray,
     ) -> None:
-        """Where the straight way from the latched B to the goal is still walled by another
-        obstacle, the planned way round the cluster (:func:`agents.way_planner.plan_way`, round
-        every obstacle's :meth:`way_radius`): B becomes its first waypoint (in ``rows``, in place)
-        and ``way`` gets the number of the others and the others (the class notes: *the way round
-        a cluster*)."""
+        """Where the straight way from the latched B to the goal is still walled (within the
+        :meth:`way_radius` of one of ``obstacles``, the latched one included, in a layout of two
+        or more), the planned way round the cluster (:func:`agents.way_planner.plan_way`, round
+        every obstacle's way radius): B becomes its first waypoint (in ``rows``, in place) and
+        ``way`` gets the number of the others and the others (the class notes: *the way round a
+        cluster*).
+
+        :param walls: the slots that can wall the way, ``(n, m)``: every real obstacle.
+        """
         b = (rows[:, 4], rows[:, 5])
-        walled = np.flatnonzero(self._way_room(b, goal, obstacles, others) < 0.0)
+        several = np.count_nonzero(walls, axis=1) > 1  # never round a single obstacle
+        walled = np.flatnonzero(several & (self._way_room(b, goal, obstacles, walls) < 0.0))
         if not len(walled):
             return
         centers, rho, big_r = obstacles

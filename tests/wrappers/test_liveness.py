@@ -152,24 +152,32 @@ BEHIND = 65
 behind it."""
 
 
-def behind_a_clutter_obstacle(supervised):
-    """Start 65 of the first clutter layout under a bias of 0.5 at dt = 0.05, as
-    benchmarks.liveness.run runs it (seed 65), supervised or alone."""
+def clutter_episode(layout, index, *, dt, disturbance, max_steps, supervised=True):
+    """Start ``index`` of clutter layout ``layout`` (:func:`clutter_band`, seed ``layout``) under
+    ``disturbance``, as benchmarks.liveness.run runs it (seeded by its index), supervised or alone."""
     from agents import GoalStabilizer
     from agents.recording import record_episode
-    from multigoal_env import ConstantBiasDisturbance, MultigoalUnicycleEnv
+    from multigoal_env import MultigoalUnicycleEnv
     from wrappers import SupervisorWrapper
 
-    scenario, starts = clutter_band()[0]
+    scenario, starts = clutter_band(layouts=1, seed=layout)[0]
     env = MultigoalUnicycleEnv(
-        scenario=scenario,
-        dt=0.05,
-        disturbance=ConstantBiasDisturbance(speed=0.5, turn_rate=0.5),
-        terminate_on_violation=False,
+        scenario=scenario, dt=dt, disturbance=disturbance, terminate_on_violation=False
     )
     env = SupervisorWrapper(env) if supervised else env
     policy = GoalStabilizer(scaling=env.unwrapped.action_scaling)
-    return record_episode(env, policy, seed=BEHIND, options={"state": starts[BEHIND]}, max_steps=2400)
+    return record_episode(env, policy, seed=index, options={"state": starts[index]}, max_steps=max_steps)
+
+
+def _bias():
+    from multigoal_env import ConstantBiasDisturbance
+
+    return ConstantBiasDisturbance(speed=0.5, turn_rate=0.5)
+
+
+def behind_a_clutter_obstacle(supervised):
+    """Start 65 of the first clutter layout under a bias of 0.5 at dt = 0.05, supervised or alone."""
+    return clutter_episode(0, BEHIND, dt=0.05, disturbance=_bias(), max_steps=2400, supervised=supervised)
 
 
 def check_ends_where_alone_ends(alone, supervised):
@@ -254,22 +262,11 @@ before the way round the cluster."""
 
 
 def by_the_closed_gap(model, supervised=True):
-    """Start :data:`CLOSED_GAP` ``[model]`` at dt = 0.2 under 0.5, as benchmarks.liveness runs it
-    (seeded by its index), supervised or alone."""
-    from agents import GoalStabilizer
-    from agents.recording import record_episode
-    from multigoal_env import ConstantBiasDisturbance, MultigoalUnicycleEnv
-    from wrappers import SupervisorWrapper
-
-    scenario, starts = clutter_band()[2]
-    kind = UniformDisturbance if model == "uniform" else ConstantBiasDisturbance
-    env = MultigoalUnicycleEnv(
-        scenario=scenario, dt=0.2, disturbance=kind(speed=0.5, turn_rate=0.5), terminate_on_violation=False
+    """Start :data:`CLOSED_GAP` ``[model]`` at dt = 0.2 under 0.5, supervised or alone."""
+    disturbance = UniformDisturbance(speed=0.5, turn_rate=0.5) if model == "uniform" else _bias()
+    return clutter_episode(
+        2, CLOSED_GAP[model], dt=0.2, disturbance=disturbance, max_steps=600, supervised=supervised
     )
-    env = SupervisorWrapper(env) if supervised else env
-    policy = GoalStabilizer(scaling=env.unwrapped.action_scaling)
-    index = CLOSED_GAP[model]
-    return record_episode(env, policy, seed=index, options={"state": starts[index]}, max_steps=600)
 
 
 def test_below_a_closed_gap_the_supervised_run_goes_round_the_cluster_and_reaches_the_goal():
@@ -291,6 +288,51 @@ def test_without_the_way_round_the_runs_below_the_closed_gap_stay_short(monkeypa
     assert not by_the_closed_gap("uniform").success
     with pytest.raises(AssertionError):
         check_ends_where_alone_ends(by_the_closed_gap("bias", supervised=False), by_the_closed_gap("bias"))
+
+
+SELF_WALLED = [(7, 38), (7, 142), (19, 81)]
+"""``(layout seed, start)`` pairs of the 25-layout scan under a bias of 0.5 at dt = 0.2, where the
+B of the single-obstacle rules (the short step, or turned outwards) has its way on to the goal
+walled by the latched obstacle itself: before the way round a cluster was planned there too,
+they ended 1.8 to 2.7 m from the goal (alone: 0.50)."""
+
+
+def by_a_self_walled_way(layout, index, supervised=True):
+    """Start ``index`` of clutter layout ``layout`` at dt = 0.2 under a bias of 0.5."""
+    return clutter_episode(layout, index, dt=0.2, disturbance=_bias(), max_steps=600, supervised=supervised)
+
+
+@pytest.mark.parametrize(("layout", "index"), SELF_WALLED)
+def test_where_the_latched_obstacle_walls_the_way_on_the_biased_run_ends_where_the_controller_alone_ends(
+    layout, index
+):
+    # The way round a cluster is planned wherever the way on from B is walled by any obstacle,
+    # the latched one included (ObstacleAvoider, the way round a cluster).
+    alone, supervised = by_a_self_walled_way(layout, index, False), by_a_self_walled_way(layout, index)
+    check_ends_where_alone_ends(alone, supervised)
+
+
+def _without_the_latched_wall(monkeypatch):
+    """The mutant: the way round a cluster planned only where *another* obstacle walls the way on."""
+    from agents import ObstacleAvoider
+
+    original = ObstacleAvoider._round_the_cluster
+
+    def round_the_others(self, rows, way, goal, obstacles, walls):
+        centers = obstacles[0]
+        latched = (centers[..., 0] == rows[:, None, 0]) & (centers[..., 1] == rows[:, None, 1])
+        return original(self, rows, way, goal, obstacles, walls & ~latched)
+
+    monkeypatch.setattr(ObstacleAvoider, "_round_the_cluster", round_the_others)
+
+
+def test_without_the_latched_wall_the_biased_runs_end_beyond_the_controller_alone(monkeypatch):
+    # The mutant the test above must catch: each of its starts then ends beyond alone's 0.5 m.
+    _without_the_latched_wall(monkeypatch)
+    for layout, index in SELF_WALLED:
+        alone, supervised = by_a_self_walled_way(layout, index, False), by_a_self_walled_way(layout, index)
+        with pytest.raises(AssertionError):
+            check_ends_where_alone_ends(alone, supervised)
 
 
 GAP = 7
@@ -330,12 +372,15 @@ def test_by_a_gap_under_a_bias_at_the_default_period_the_supervised_run_ends_whe
 
 def test_with_the_papers_b_within_r_plus_m_the_run_by_the_gap_cycles(monkeypatch):
     # The mutant the test above must catch: handed back a hair further round each time, the bias
-    # undid it (296 switches in 120 s, 1.08 m from the goal; alone 0.03 m).
+    # undid it (296 switches in 120 s, 1.08 m from the goal; alone 0.03 m). The way round a
+    # cluster where the latched obstacle walls the way on from the paper's B goes round too: the
+    # mutant takes out both.
     from agents import ObstacleAvoider
 
     monkeypatch.setattr(
         ObstacleAvoider, "latch_distance", _paper_b_within_r_plus_m(ObstacleAvoider.latch_distance)
     )
+    _without_the_latched_wall(monkeypatch)
     alone, supervised = by_a_gap_under_a_bias(False), by_a_gap_under_a_bias(True)
     with pytest.raises(AssertionError):
         check_ends_where_alone_ends(alone, supervised)
