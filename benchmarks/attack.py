@@ -2,7 +2,7 @@
 
 ``python -m benchmarks.attack [--episodes N] [--seconds S] [--periods DT ...] [--levels D ...]
 [--seed SEED] [--out DIR] [--no-progress]`` runs :func:`benchmarks.attacks.run_attacks`: six
-nominal policies (four of them adversaries), three layouts, three control periods, no disturbance
+nominal policies (four of them adversaries), four layouts, three control periods, no disturbance
 and three disturbance models (uniform, constant bias, a state-aware worst case) at every bound, all
 under the default :class:`wrappers.VectorSupervisorWrapper`. It prints one line per combination
 with a violating episode or an uncertified step, then the totals, and writes ``attack.json``; then

@@ -15,8 +15,9 @@ control is handed back), ram it backwards, skim just inside its safety circle, f
 every step, act at random, or go to the goal; the disturbances are a fresh uniform draw, a
 constant bias of full magnitude, and :class:`multigoal_env.WorstCaseDisturbance`, which picks at
 every step the corner of the box that brings the robot nearest an obstacle. The layouts are the
-paper's, the clutter generator's and :func:`tight_layout` (two obstacles whose release disks
-almost touch). ``python -m benchmarks.attack`` is the command around :func:`run_attacks`.
+paper's, the clutter generator's, :func:`tight_layout` (two obstacles whose release disks
+almost touch) and :func:`wall_layout` (four in a row, 0.25 m apart). ``python -m
+benchmarks.attack`` is the command around :func:`run_attacks`.
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ __all__ = [
     "run_attack",
     "run_attacks",
     "tight_layout",
+    "wall_layout",
 ]
 
 ATTACK_POLICIES = {
@@ -87,7 +89,32 @@ def tight_layout() -> Scenario:
     )
 
 
-LAYOUTS: dict[str, Any] = {"paper": "paper", "clutter": "clutter", "tight": tight_layout()}
+def wall_layout() -> Scenario:
+    """Four obstacles ``ρ = 0.3``, ``R = 0.33`` in a row with centres 0.85 m apart (their safety
+    disks 0.25 m apart, their release disks 0.19 m), between the starts and the goal, as
+    :func:`tight_layout`'s pair: three gaps where retreating from one obstacle approaches the next.
+
+    Aimed at what the certificate's existence argument leaves out (it is made for one obstacle):
+    in the mouth of a gap the fallback's full-speed retreat from the nearer obstacle breaks the
+    other's margin, and standing still loses the speed disturbance's step to the nearer one; a
+    reversing policy under the worst case of 1.0 at ``dt = 0.05`` led the shield there, and before
+    its fine search grid (:data:`wrappers.certificate.REFINED_ACTIONS`) no action it tried was
+    certified."""
+    obstacles = tuple(Obstacle((0.85 * (k - 1.5), 1.0), 0.3, 0.33) for k in range(4))
+    return Scenario(
+        obstacles=obstacles,
+        goal=(0.0, -1.5),
+        start=StartRegion(radius=(3.5, 4.0), bearing=(1.35, 1.8)),
+        name="wall",
+    )
+
+
+LAYOUTS: dict[str, Any] = {
+    "paper": "paper",
+    "clutter": "clutter",
+    "tight": tight_layout(),
+    "wall": wall_layout(),
+}
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,8 @@
 """Liveness from the hysteresis band: does every supervised run reach the goal, and how late?
 
-``python -m benchmarks.liveness [--scenario {paper,clutter}] [--layouts K] [--dt DT ...]
-[--bound D ...] [--models MODEL ...] [--seconds T] [--out FILE] [--no-progress]``
+``python -m benchmarks.liveness [--scenario {paper,clutter}] [--layouts K] [--first-layout S]
+[--by-layout] [--dt DT ...] [--bound D ...] [--models MODEL ...] [--seconds T] [--out FILE]
+[--no-progress]``
 
 runs the paper's go-to-goal controller from 576 starts in the hysteresis band of the paper
 scenario (on ρ + 1 nm, inside the band, on R and on R + 1 nm; 24 bearings, 6 headings), under the
@@ -11,7 +12,9 @@ latest time one did, and the final distances to the goal. The controller alone c
 obstacle (it violates), but its final distances are Theorem 1's neighbourhood that the supervised
 runs are held to. ``--scenario clutter`` runs the band of every obstacle of ``K`` clutter layouts
 instead (:func:`clutter_band`: 3 to 6 obstacles each, where one obstacle's avoidance can lead
-into another's band; 6 bearings, 2 headings, the starts inside another safety disk left out).
+into another's band; 6 bearings, 2 headings, the starts inside another safety disk left out),
+seeded ``S`` to ``S + K - 1`` (``--first-layout S``, 0 by default); ``--by-layout`` also prints
+the supervised rows layout by layout.
 :func:`band_starts`, :func:`clutter_band` and :func:`measure` are what
 ``tests/wrappers/test_liveness.py`` runs too; :func:`measure_rows` runs the table's rows.
 """
@@ -32,10 +35,12 @@ __all__ = [
     "BAND",
     "CLUTTER_OBSTACLES",
     "SCENARIOS",
+    "LayoutTally",
     "LivenessRow",
     "band_starts",
     "build_parser",
     "clutter_band",
+    "layout_markdown",
     "main",
     "measure",
     "measure_rows",
@@ -133,6 +138,24 @@ def run(
 
 
 @dataclass(frozen=True)
+class LayoutTally:
+    """What one clutter layout's starts gave, within a :class:`LivenessRow`.
+
+    :param seed: the layout's seed (:func:`clutter_band`).
+    :param runs: the number of its starts.
+    :param reached: runs that reached the goal.
+    :param final_max: the largest final distance to the goal [m].
+    :param violating: runs with a violating step.
+    """
+
+    seed: int
+    runs: int
+    reached: int
+    final_max: float
+    violating: int
+
+
+@dataclass(frozen=True)
 class LivenessRow:
     """One row of the table.
 
@@ -147,6 +170,8 @@ class LivenessRow:
     :param final_mean: the mean final distance [m].
     :param violating: runs with a violating step.
     :param scenario: ``"paper"`` or ``"clutter"`` (:func:`clutter_band`).
+    :param layouts: for ``"clutter"``, the tally of each layout (:class:`LayoutTally`), in the
+        order of their seeds.
     """
 
     dt: float
@@ -160,6 +185,7 @@ class LivenessRow:
     final_mean: float
     violating: int
     scenario: str = "paper"
+    layouts: tuple[LayoutTally, ...] = ()
 
 
 SCENARIOS = ("paper", "clutter")
@@ -175,6 +201,7 @@ def measure(
     seconds: float = 60.0,
     starts: Any = None,
     scenario: str = "paper",
+    first_seed: int = 0,
 ) -> LivenessRow:
     """Run the band's starts and tally them.
 
@@ -186,6 +213,8 @@ def measure(
     :param starts: the starts: states for the paper scenario (default :func:`band_starts`);
         ``(scenario, states)`` groups for ``"clutter"`` (default :func:`clutter_band`).
     :param scenario: ``"paper"`` or ``"clutter"``.
+    :param first_seed: the seed of the first clutter group (:func:`clutter_band`'s ``seed``),
+        which the layouts' tallies are named by.
     """
     from multigoal_env import ConstantBiasDisturbance, UniformDisturbance
 
@@ -199,13 +228,23 @@ def measure(
         groups = [("paper", band_starts() if starts is None else starts)]
     else:
         groups = clutter_band() if starts is None else starts
-    trajectories = [
-        trajectory
+    per_layout = [
+        run(states, dt, disturbance, supervised=supervised, seconds=seconds, scenario=layout)
         for layout, states in groups
-        for trajectory in run(
-            states, dt, disturbance, supervised=supervised, seconds=seconds, scenario=layout
-        )
     ]
+    trajectories = [trajectory for group in per_layout for trajectory in group]
+    tallies = ()
+    if scenario == "clutter":
+        tallies = tuple(
+            LayoutTally(
+                seed=first_seed + k,
+                runs=len(group),
+                reached=sum(bool(t.success) for t in group),
+                final_max=max((float(t.y1[-1]) for t in group), default=math.nan),
+                violating=sum(bool(t.costs.any()) for t in group),
+            )
+            for k, group in enumerate(per_layout)
+        )
     finals = np.array([t.y1[-1] for t in trajectories])
     times = [t.times[-1] for t in trajectories if t.success]
     return LivenessRow(
@@ -220,6 +259,7 @@ def measure(
         final_mean=float(finals.mean()),
         violating=sum(bool(t.costs.any()) for t in trajectories),
         scenario=scenario,
+        layouts=tallies,
     )
 
 
@@ -232,6 +272,7 @@ def measure_rows(
     starts: Any = None,
     progress: bool = False,
     scenario: str = "paper",
+    first_seed: int = 0,
 ) -> list[LivenessRow]:
     """:func:`measure` for every control period, model and bound, supervised then alone.
 
@@ -242,6 +283,7 @@ def measure_rows(
     :param starts: the starts (:func:`measure`'s).
     :param progress: show a progress bar over the rows (tqdm, as SB3's), on stderr.
     :param scenario: ``"paper"`` or ``"clutter"``.
+    :param first_seed: the seed of the first clutter layout (:func:`measure`'s).
     """
     from tqdm.auto import tqdm
 
@@ -255,7 +297,14 @@ def measure_rows(
     with tqdm(grid, unit="row", disable=not progress, desc="liveness") as bar:
         return [
             measure(
-                dt, model, bound, supervised=supervised, seconds=seconds, starts=starts, scenario=scenario
+                dt,
+                model,
+                bound,
+                supervised=supervised,
+                seconds=seconds,
+                starts=starts,
+                scenario=scenario,
+                first_seed=first_seed,
             )
             for dt, model, bound, supervised in bar
         ]
@@ -278,9 +327,27 @@ def markdown(rows: Sequence[LivenessRow]) -> str:
     return "\n".join(lines)
 
 
+def layout_markdown(rows: Sequence[LivenessRow]) -> str:
+    """The supervised rows layout by layout (clutter rows only), as a markdown table: which
+    layouts the short runs, the far final distances and the violations come from."""
+    lines = [
+        "| layout seed | dt [s] | disturbance | D | reached | final y1 max [m] | violating |",
+        "|---:|---:|---|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        if not r.supervised:
+            continue
+        for t in r.layouts:
+            lines.append(
+                f"| {t.seed} | {r.dt:g} | {r.model} | {r.bound:g} | {t.reached}/{t.runs} | "
+                f"{t.final_max:.3f} | {t.violating} |"
+            )
+    return "\n".join(lines)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``python -m benchmarks.liveness``."""
-    from agents.cli import command_parser, finite_float, positive_float, positive_int
+    from agents.cli import command_parser, finite_float, non_negative_int, positive_float, positive_int
 
     parser = command_parser("benchmarks.liveness", __doc__)
     parser.add_argument(
@@ -294,7 +361,19 @@ def build_parser() -> argparse.ArgumentParser:
         type=positive_int,
         default=3,
         metavar="K",
-        help="clutter layouts (with --scenario clutter), seeded 0 to K-1",
+        help="clutter layouts (with --scenario clutter), seeded S to S+K-1 (S: --first-layout)",
+    )
+    parser.add_argument(
+        "--first-layout",
+        type=non_negative_int,
+        default=0,
+        metavar="S",
+        help="the seed of the first clutter layout (with --scenario clutter)",
+    )
+    parser.add_argument(
+        "--by-layout",
+        action="store_true",
+        help="also print the supervised rows layout by layout (with --scenario clutter)",
     )
     # Positivity of --dt and --bound is checked in main (finite_float rejects nan and inf).
     parser.add_argument(
@@ -345,7 +424,8 @@ def main(argv: Sequence[str] | None = None) -> list[LivenessRow]:
 
     # --out checked and locked first: a bad or busy one fails now, before the runs.
     with output_file(parser, args.out):
-        starts = clutter_band(layouts=args.layouts) if args.scenario == "clutter" else None
+        clutter = args.scenario == "clutter"
+        starts = clutter_band(layouts=args.layouts, seed=args.first_layout) if clutter else None
         rows = measure_rows(
             args.dt,
             args.models,
@@ -354,8 +434,12 @@ def main(argv: Sequence[str] | None = None) -> list[LivenessRow]:
             starts=starts,
             progress=not args.no_progress,
             scenario=args.scenario,
+            first_seed=args.first_layout,
         )
         print(markdown(rows))
+        if args.by_layout and clutter:
+            print()
+            print(layout_markdown(rows))
         if args.out is not None:
             write_text_atomically(args.out, strict_json([asdict(r) for r in rows]))
     if args.out is not None:

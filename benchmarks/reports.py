@@ -26,6 +26,8 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+import numpy as np
+
 from agents.metrics import Summary
 from agents.output import (
     OutputError,
@@ -43,6 +45,7 @@ __all__ = [
     "command_line",
     "import_uninterrupted",
     "markdown_table",
+    "numeric_platform",
     "output_file",
     "output_set",
     "versions",
@@ -115,6 +118,36 @@ def write_csv(path: Path, results: Sequence[CellResult]) -> Path:
     return write_text_atomically(path, buffer.getvalue())
 
 
+def numeric_platform() -> dict[str, str]:
+    """What the last bits of the results hang on besides the versions: the machine, the SIMD
+    extensions NumPy dispatches to at run time, the CPU kernels torch picks, and the CPU's vendor.
+
+    The same versions on two such platforms agree to rounding, step by step (NumPy's float64
+    ``tan`` is vectorised where the CPU has AVX-512, element by element elsewhere; torch's
+    matrix products are blocked by the CPU's vector width), but a closed loop over hundreds of
+    steps can amplify a last bit into another decision: a fresh benchmark reproduces the committed
+    one byte for byte only on the platform that produced it (``tests/benchmarks/test_docs_drift.py``).
+    """
+    simd = np.show_config(mode="dicts").get("SIMD Extensions", {})
+    found = {"machine": platform.machine(), "numpy_simd": " ".join(simd.get("found", [])) or "baseline"}
+    try:
+        import torch
+
+        found["torch_cpu"] = torch.backends.cpu.get_cpu_capability()
+    except ImportError:
+        found["torch_cpu"] = "not installed"
+    vendor = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8").splitlines():
+            if line.startswith("vendor_id"):
+                vendor = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    found["cpu_vendor"] = vendor
+    return found
+
+
 def versions() -> dict[str, str]:
     """The versions of Python and of the packages that produce the numbers."""
     from importlib.metadata import PackageNotFoundError, version
@@ -129,7 +162,7 @@ def versions() -> dict[str, str]:
 
 
 def write_json(path: Path, results: Sequence[CellResult], config: dict[str, Any]) -> Path:
-    """The configuration, seeds, package versions and every cell's metrics.
+    """The configuration, seeds, package versions, numeric platform and every cell's metrics.
 
     :param path: the file to write.
     :param results: the cells' results.
@@ -139,6 +172,7 @@ def write_json(path: Path, results: Sequence[CellResult], config: dict[str, Any]
         "config": config,
         "episode_seeds": {"first": episode_seed(config["seed"]), "count": config["episodes"]},
         "versions": versions(),
+        "platform": numeric_platform(),
         "cells": [r.row() for r in _sorted(results)],
     }
     return write_text_atomically(path, strict_json(payload))

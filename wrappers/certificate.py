@@ -73,19 +73,21 @@ signed axis error), and drives along it, away from the obstacle, at :math:`V_f` 
   against the obstacle (small :math:`dt` or :math:`D`), *not* proven in general.
 
 Where the fallback's step is not certified, the shield tries standing still, then every action of
-:data:`SEARCH_ACTIONS` for the one of largest slack; if none is certified it applies that one and
-reports ``info["certified"] = False``.
+:data:`SEARCH_ACTIONS` for the one of largest slack, then, if none of those is certified, every
+action of the finer :data:`REFINED_ACTIONS`; if none is certified it applies the one of largest
+slack and reports ``info["certified"] = False``.
 
 What is checked at construction
 -------------------------------
 Since the argument above does not cover every state, the shields check, at construction (and at a
 reset that draws a safety distance outside the range checked so far), that a certified action
 exists where the argument needs one: :meth:`StepCertificate.check_recoverable` evaluates the
-fallback, standing still and :data:`SEARCH_ACTIONS` at the states of the edge of the recoverable
-set, :math:`|p - c| - ρ = M(φ)`, and a few tube radii beyond it, at 181 headings from the
-outward normal to the inward direction, for the least and the largest safety distance of the
-layout (or of the range a scenario source declares). The certificate depends on the state only
-through the distance to the obstacle and the heading from its normal, so these few hundred states
+fallback, standing still and :data:`SEARCH_ACTIONS` (not the finer :data:`REFINED_ACTIONS`
+the shield goes on to: a sufficient test) at the states of the edge of the recoverable set,
+:math:`|p - c| - ρ = M(φ)`, and a few tube radii beyond it, at 181 headings from the outward
+normal to the inward direction, for the least and the largest safety distance of the layout (or
+of the range a scenario source declares). The certificate depends on the state only through the
+distance to the obstacle and the heading from its normal, so these few hundred states
 stand for every state on that edge; between the sampled headings, and between the two safety
 distances, the verdict is assumed (in every sweep at ``dt <= 0.2`` it changed monotonically
 with :math:`ρ`; at ``dt >= 0.5`` large safety distances can fail where small pass, hence both
@@ -112,7 +114,14 @@ Several obstacles: (C1) and (C2) are checked against every obstacle; the fallbac
 the binding one. With the release disks disjoint, a robot inside one release disk is outside all
 the others, so at small :math:`D` the retreat only meets the binding obstacle's margin; a layout
 whose safety disks are closer than twice the largest margin plus a step is not covered by the
-argument above (only by the check).
+argument above, nor by the check, which looks at one obstacle. In the mouth of such a gap the
+retreat from the nearer obstacle can break the other's margin while standing still loses
+:math:`D_v dt` to the nearer one; slow steps can still pass there, which the coarse
+:data:`SEARCH_ACTIONS` miss and the fine :data:`REFINED_ACTIONS` find (on
+:func:`benchmarks.attacks.wall_layout`, where a reversing policy under the worst case of 1.0 at
+``dt = 0.05`` reached such states, every step is then certified: the attack grid's wall cells,
+and ``tests/wrappers/test_certificate.py``). That is what was measured, not a proof: a gap narrow
+enough has no certified action at all.
 """
 
 from __future__ import annotations
@@ -130,6 +139,7 @@ from multigoal_env.validation import is_real, non_negative, positive
 
 __all__ = [
     "DRIVE_ANGLE",
+    "REFINED_ACTIONS",
     "SEARCH_ACTIONS",
     "DisturbanceBound",
     "StepCertificate",
@@ -151,6 +161,25 @@ SEARCH_ACTIONS = np.array(
 states where neither the safe controller's action, the fallback nor standing still is certified
 (``info["certified"]`` tells whether the one found passes); :meth:`StepCertificate.check_recoverable`
 asks the same of them."""
+
+REFINED_ACTIONS = np.array(
+    [(a0, a1) for a0 in np.linspace(-1.0, 1.0, 41) for a1 in np.linspace(-1.0, 1.0, 21)],
+    dtype=np.float32,
+)
+"""The finer grid (speed in steps of 0.05, turn rate in steps of 0.1, normalised; it holds
+:data:`SEARCH_ACTIONS`) the shield searches where none of :data:`SEARCH_ACTIONS` is certified.
+
+Between two obstacles a certified action can need a speed the coarse levels miss: on a wall of
+safety disks 0.25 m apart under ``WorstCaseDisturbance(1.0)`` at ``dt = 0.05``, a reversing
+policy led the robot into the mouth of a gap (clearances 0.11 and 0.20 m, the heading along the
+wall), where the fallback's full-speed retreat from the nearer obstacle breaks the other's margin,
+standing still loses :math:`D_v dt` to the nearer one, and every coarse action failed; slow
+forward steps (a quarter of full speed or less, hardly turning) there pass with 1 to 2 cm of
+slack (``tests/wrappers/test_certificate.py``). :meth:`StepCertificate.check_recoverable` asks
+only the coarse set, so that it accepts exactly the bounds it accepted before the fine grid: a
+sufficient test (at ``dt = 0.5`` the fine grid has certified actions at the state it names for
+:math:`D = (1, 1)`, which it still refuses; at such periods the recovery margin outgrows the
+starts, and the refusal is the safer answer)."""
 
 RECOVERY_HEADINGS = 181
 """Headings (from the outward normal, 0 to π) at which :meth:`StepCertificate.unrecoverable_state`
@@ -376,8 +405,8 @@ class StepCertificate:
         self.check_recoverable(rho, where=where)
 
     def unrecoverable_state(self, rho: float) -> tuple[float, float] | None:
-        """A state near an obstacle of safety distance ``rho`` from which no action the shield
-        tries (the fallback, standing still, :data:`SEARCH_ACTIONS`) is certified, as
+        """A state near an obstacle of safety distance ``rho`` from which no action of the check
+        (the fallback, standing still, :data:`SEARCH_ACTIONS`) is certified, as
         ``(clearance [m], heading from the outward normal [rad])``; None if there is none.
 
         The states are those of the edge of the recoverable set, :math:`|p - c| - ρ = M(φ)`, and
@@ -476,7 +505,8 @@ class StepCertificate:
             f"actually: D_v = {b.speed:g} m/s, D_ω = {b.turn_rate:g} rad/s. Near an obstacle of "
             f"{where} with safety distance rho = {rho:g} m, at clearance {clearance:.4g} m with "
             f"the heading {heading:.3g} rad from its outward normal (a state a certified step can "
-            "lead to), no action the shield tries is certified. About the largest multiple of this "
+            "lead to), none of the fallback, standing still and the coarse search grid is certified. "
+            "About the largest multiple of this "
             f"bound that passes there: {low:.3g} (D_v = {b.speed * low:.3g} m/s, D_ω = "
             f"{b.turn_rate * low:.3g} rad/s); lower the bound, or dt"
         )

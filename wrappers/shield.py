@@ -46,7 +46,13 @@ from multigoal_env.dynamics import flow
 from multigoal_env.mathops import ARRAY, SCALAR, ops_for
 from multigoal_env.scenario import LayoutBatch
 from multigoal_env.validation import non_negative
-from wrappers.certificate import SEARCH_ACTIONS, StepCertificate, resolve_bound, rounding_allowance
+from wrappers.certificate import (
+    REFINED_ACTIONS,
+    SEARCH_ACTIONS,
+    StepCertificate,
+    resolve_bound,
+    rounding_allowance,
+)
 from wrappers.shielding import SHIELD_STEP_KEYS, read_nominal, read_nominal_batch
 from wrappers.supervisor import NOMINAL, SAFE, releases, transition
 
@@ -63,6 +69,9 @@ __all__ = [
     "SinglePlant",
     "check_safe_controller",
 ]
+
+_SEARCH_ROWS = 1 << 16
+"""Robot-actions per call of the batched search (:meth:`BatchPlant._search`)."""
 
 CERTIFIED_SLACK = 1e-12
 """[m] A step is certified when its slack, less the layout's
@@ -396,11 +405,15 @@ class SinglePlant:
         stop = np.zeros(2, dtype=self.dtype)
         if self.certificate.stop_is_safe or self.certified(stop):
             return stop, True, True
-        # Beyond the existence argument: search the action box for the step of largest slack.
+        # Beyond the existence argument: search the action box for the step of largest slack,
+        # on the coarse grid, then, if nothing there is certified, on the fine one.
         rows = base.scenario.rows
-        slacks = [self._slack_of(a, rows) for a in SEARCH_ACTIONS]
-        best = int(np.argmax(slacks))
-        return SEARCH_ACTIONS[best].astype(self.dtype), slacks[best] >= CERTIFIED_SLACK, True
+        for grid in (SEARCH_ACTIONS, REFINED_ACTIONS):
+            slacks = [self._slack_of(a, rows) for a in grid]
+            best = int(np.argmax(slacks))
+            if slacks[best] >= CERTIFIED_SLACK:
+                break
+        return grid[best].astype(self.dtype), slacks[best] >= CERTIFIED_SLACK, True
 
     def _slack_of(self, action: np.ndarray, rows: Any) -> float:
         """The slack of the step under ``action``, less the rounding allowance."""
@@ -524,6 +537,23 @@ class BatchPlant:
         )
         return slack - self._rounding[rows]
 
+    def _search(self, rows: np.ndarray, layouts: Any, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For each of ``rows``, the action of ``grid`` of largest slack, and whether it is
+        certified: robots against every action in one call (robot-major tiles), at most
+        :data:`_SEARCH_ROWS` robot-actions a call, so that many robots searching the fine grid at
+        once do not hold gigabytes."""
+        n, k = len(rows), len(grid)
+        found, slack_found = np.empty((n, 2), dtype=grid.dtype), np.empty(n)
+        chunk = max(1, _SEARCH_ROWS // k)
+        for first in range(0, n, chunk):
+            part = np.arange(first, min(n, first + chunk))
+            robot = np.repeat(part, k)
+            slack = self._slack(rows[robot], np.tile(grid, (len(part), 1)), _subset(layouts, robot))
+            slack = slack.reshape(len(part), k)
+            best = np.argmax(slack, axis=1)
+            found[part], slack_found[part] = grid[best], slack[np.arange(len(part)), best]
+        return found, slack_found >= CERTIFIED_SLACK
+
     def _rejects(
         self,
         rows: np.ndarray,
@@ -644,16 +674,13 @@ class BatchPlant:
                 replacement = np.where(use_stop[:, None], stop, retreat)
                 lost = np.flatnonzero(~(retreat_ok | stop_ok))
                 if len(lost):  # beyond the existence argument: the step of largest slack in the box
-                    lost_layouts = _subset(bad_layouts, lost)
-                    slacks = np.stack(
-                        [
-                            self._slack(bad_rows[lost], np.broadcast_to(a, (len(lost), 2)), lost_layouts)
-                            for a in SEARCH_ACTIONS
-                        ]
-                    )
-                    best = np.argmax(slacks, axis=0)
-                    replacement[lost] = SEARCH_ACTIONS[best]
-                    retreat_ok[lost] = slacks[best, np.arange(len(lost))] >= CERTIFIED_SLACK
+                    found, ok = self._search(bad_rows[lost], _subset(bad_layouts, lost), SEARCH_ACTIONS)
+                    still = np.flatnonzero(~ok)
+                    if len(still):  # nothing certified on the coarse grid: the fine one
+                        lost_rows, lost_layouts = bad_rows[lost[still]], _subset(bad_layouts, lost[still])
+                        found[still], ok[still] = self._search(lost_rows, lost_layouts, REFINED_ACTIONS)
+                    replacement[lost] = found
+                    retreat_ok[lost] = ok
                 candidate[bad] = replacement
                 fallback[bad_rows] = True
                 certified[bad_rows] = retreat_ok | stop_ok

@@ -1,11 +1,12 @@
 """The attacks on the shield: the library behind ``python -m benchmarks.attack``."""
 
+import itertools
 import re
 
 import pytest
 
 from benchmarks.attack import main
-from benchmarks.attacks import run_attack, run_attacks, tight_layout
+from benchmarks.attacks import run_attack, run_attacks, tight_layout, wall_layout
 
 
 def test_one_cell_counts_its_episodes_and_steps():
@@ -35,6 +36,15 @@ def test_the_tight_layout_is_valid_and_tight():
     assert gap - a.release_distance - b.release_distance == pytest.approx(0.01)
 
 
+def test_the_wall_layout_is_valid_and_its_gaps_are_a_quarter_metre():
+    obstacles = wall_layout().obstacles
+    assert len(obstacles) == 4
+    for a, b in itertools.pairwise(obstacles):
+        gap = ((a.center[0] - b.center[0]) ** 2 + (a.center[1] - b.center[1]) ** 2) ** 0.5
+        assert gap - a.safety_distance - b.safety_distance == pytest.approx(0.25)
+        assert gap - a.release_distance - b.release_distance == pytest.approx(0.19)
+
+
 def test_a_zero_level_runs_once_without_disturbance():
     results = run_attacks(
         policies=["goal"], layouts=["paper"], periods=[0.2], levels=[0.0, 0.25], episodes=1, seconds=0.4
@@ -49,8 +59,8 @@ def test_a_zero_level_runs_once_without_disturbance():
 
 @pytest.mark.slow
 def test_nothing_gets_through_the_default_shield(tmp_path, capsys):
-    # Six policies (four adversaries), three layouts, dt 0.2 / 0.05 / 0.005, no disturbance and
-    # uniform, bias and state-aware worst case at D = 0.25, 0.5 and 1: 3,240 episodes.
+    # Six policies (four adversaries), four layouts, dt 0.2 / 0.05 / 0.005, no disturbance and
+    # uniform, bias and state-aware worst case at D = 0.25, 0.5 and 1: 4,320 episodes.
     results = main(["--episodes", "6", "--seconds", "4", "--out", str(tmp_path)])
     assert sum(r.episodes for r in results) >= 2000
     assert [r for r in results if r.violating] == []

@@ -106,6 +106,7 @@ BAD_VALUES = [
     ("liveness", ["--bound", "0"], "--bound", "positive"),
     ("liveness", ["--bound", "nan"], "--bound", "finite number"),
     ("liveness", ["--layouts", "0"], "--layouts", "positive integer"),
+    ("liveness", ["--first-layout", "-1"], "--first-layout", "non-negative integer"),
     ("liveness", ["--scenario", "maze"], "--scenario", "invalid choice"),
     ("paper_figure", ["--dt", "0"], "--dt", "positive number"),
     ("paper_figure", ["--dt", "nan"], "--dt", "finite number"),

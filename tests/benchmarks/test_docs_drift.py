@@ -3,16 +3,20 @@ reproduces ``docs/benchmark/results.csv`` byte for byte, and every benchmark row
 ``docs/benchmark-stdout.md`` show is a row of the fresh table (issue 15: docs that cannot drift).
 
 The run is deterministic (common random numbers per cell, deterministic policies, the cells in a
-fixed order whatever finishes first), so any difference is a change of behaviour that the docs
-have not caught up with: regenerate them with the command the README names,
+fixed order whatever finishes first) on one numeric platform (``results.json`` names it:
+:func:`benchmarks.reports.numeric_platform`; elsewhere the comparison is skipped, saying so: on
+another CPU the same code agrees to rounding step by step, and the PPO rows' closed loops amplify
+that), so any difference is a change of behaviour that the docs have not caught up with: regenerate them with the command the README names,
 ``python -m benchmarks.compare --out docs/benchmark`` (its stdout into ``docs/benchmark-stdout.md``).
 """
 
+import json
 from pathlib import Path
 
 import pytest
 
 from benchmarks import compare
+from benchmarks.reports import numeric_platform
 
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
@@ -27,8 +31,22 @@ def benchmark_rows(text, columns):
     ]
 
 
+def _committed_platform():
+    return json.loads((DOCS / "benchmark" / "results.json").read_text(encoding="utf-8")).get("platform")
+
+
+def test_the_committed_results_name_the_platform_that_produced_them():
+    assert set(_committed_platform() or {}) == set(numeric_platform())
+
+
 @pytest.mark.slow
 def test_a_fresh_default_benchmark_reproduces_the_committed_results(tmp_path, capsys):
+    committed, here = _committed_platform(), numeric_platform()
+    if committed != here:  # the same to rounding, step by step; not byte for byte after 600 steps
+        pytest.skip(
+            f"docs/benchmark was produced on {committed}, this machine is {here}: regenerate it "
+            "here (python -m benchmarks.compare --out docs/benchmark) to compare byte for byte"
+        )
     compare.main(["--out", str(tmp_path), "--no-progress"])
     printed = capsys.readouterr().out
     fresh_csv = (tmp_path / "results.csv").read_text(encoding="utf-8")

@@ -87,6 +87,25 @@ def test_liveness_command_on_clutter_runs_every_obstacles_band(tmp_path, capsys)
     assert json.loads(out.read_text())[0]["scenario"] == "clutter"
 
 
+def test_liveness_by_layout_names_each_clutter_layout_by_its_seed(capsys):
+    argv = ["--scenario", "clutter", "--layouts", "2", "--first-layout", "5", "--dt", "0.2"]
+    rows = liveness.main([*argv, "--models", "none", "--seconds", "2", "--by-layout", "--no-progress"])
+    printed = capsys.readouterr().out
+    groups = liveness.clutter_band(layouts=2, seed=5)
+    for row in rows:  # the layouts' tallies add up to the row
+        assert [t.seed for t in row.layouts] == [5, 6]
+        assert [t.runs for t in row.layouts] == [len(states) for _, states in groups]
+        assert sum(t.reached for t in row.layouts) == row.reached
+        assert sum(t.violating for t in row.layouts) == row.violating
+        assert max(t.final_max for t in row.layouts) == pytest.approx(row.final_max)
+    assert "| layout seed | dt [s] |" in printed
+    for t in rows[0].layouts:  # the supervised row, layout by layout
+        assert f"| {t.seed} | 0.2 | none | 0 | {t.reached}/{t.runs} | {t.final_max:.3f} |" in printed
+    assert printed.count("| 5 | 0.2 | none | 0 |") == 1  # the supervised row only
+    liveness.main([*argv, "--models", "none", "--seconds", "0.4", "--no-progress"])
+    assert "| layout seed |" not in capsys.readouterr().out  # only when asked
+
+
 def test_liveness_rows_without_disturbance_come_once_per_period_whatever_the_bounds():
     starts = liveness.band_starts(bearings=2, headings=1)
     rows = liveness.measure_rows([0.2, 0.05], ["none", "uniform"], [0.25, 0.5], seconds=0.4, starts=starts)

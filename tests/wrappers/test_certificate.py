@@ -10,6 +10,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import multigoal_env  # (registers the ids)
+from benchmarks.attacks import wall_layout
 from multigoal_env import (
     MultigoalUnicycleEnv,
     MultigoalUnicycleVectorEnv,
@@ -423,3 +424,114 @@ def test_a_speed_only_bound_is_recoverable(dt, speed):
     assert cert.unrecoverable_state(0.5) is None
     env = gym.make("MultigoalUnicycle-v0", dt=dt, disturbance=UniformDisturbance(speed=speed, turn_rate=0.0))
     SupervisorWrapper(env)  # the env's own bound, "env"
+
+
+# ------------------------------------------------------------------------------------------------
+# Between two obstacles: the fine search grid (on benchmarks.attacks.wall_layout: four safety
+# disks of ρ = 0.3 in a row, 0.25 m apart)
+
+
+def test_the_fine_grid_holds_the_coarse_one():
+    from wrappers.certificate import REFINED_ACTIONS, SEARCH_ACTIONS
+
+    assert REFINED_ACTIONS.dtype == SEARCH_ACTIONS.dtype == np.float32
+    assert set(map(tuple, SEARCH_ACTIONS.tolist())) <= set(map(tuple, REFINED_ACTIONS.tolist()))
+    assert len(REFINED_ACTIONS) == 41 * 21 and np.abs(REFINED_ACTIONS).max() == 1.0
+
+
+def test_in_the_mouth_of_a_gap_only_the_fine_grid_has_a_certified_action():
+    # Where a reversing policy under the worst-case disturbance of 1.0 at dt = 0.05 had led the
+    # robot (a red-team trace): clearances 0.106 and 0.200 m, the heading along the wall.
+    from wrappers.certificate import REFINED_ACTIONS, SEARCH_ACTIONS
+
+    cert = certificate(dt=0.05, speed=1.0, turn_rate=1.0)
+    rows, state = wall_layout().rows, (0.05, 1.155, -3.06)
+    clearances = [math.hypot(state[0] - cx, state[1] - cy) - rho for cx, cy, rho, _ in rows]
+    assert sorted(clearances)[:2] == pytest.approx([0.106, 0.200], abs=1e-3)
+
+    def slack(action):
+        return cert.slack(state, float(action[0]) * 3.0, float(action[1]) * 6 * math.pi, rows)
+
+    assert cert.slack(state, *cert.fallback(state, rows), rows) < -0.01  # the retreat breaks the other
+    assert cert.slack(state, 0.0, 0.0, rows) < -0.04  # standing: D_v dt towards the nearer one
+    assert max(slack(a) for a in SEARCH_ACTIONS) < -0.001
+    fine = [slack(a) for a in REFINED_ACTIONS]
+    assert max(fine) > 0.01  # slow forward steps, hardly turning
+    best = REFINED_ACTIONS[int(np.argmax(fine))]
+    assert 0.0 < best[0] <= 0.25 and abs(best[1]) <= 0.5
+
+
+def _wall_run(shield_module, monkeypatch, coarse_only):
+    if coarse_only:  # the mutant: the search stops at the coarse grid
+        monkeypatch.setattr(shield_module, "REFINED_ACTIONS", shield_module.SEARCH_ACTIONS)
+    from agents import ReversingPolicy
+    from agents.rollout import evaluate
+
+    return evaluate(
+        ReversingPolicy(),
+        scenario=wall_layout(),
+        episodes=12,
+        seed=0,
+        supervised=True,
+        disturbance=multigoal_env.WorstCaseDisturbance(speed=1.0, turn_rate=1.0),
+        max_episode_steps=400,
+        env_kwargs={"dt": 0.05},
+    ).stats
+
+
+@pytest.mark.parametrize("coarse_only", [False, True])
+def test_a_reversing_policy_at_a_closed_wall_gets_only_certified_steps(monkeypatch, coarse_only):
+    # The batched shield: before the fine grid, 323 steps of 8 of these 12 episodes had no
+    # certified action (none violated); the mutant that stops at the coarse grid must show them.
+    import wrappers.shield as shield_module
+
+    stats = _wall_run(shield_module, monkeypatch, coarse_only)
+    assert not (stats.violating_steps > 0).any()
+    if coarse_only:
+        assert (stats.uncertified_steps > 0).sum() >= 4
+    else:
+        assert stats.uncertified_steps.sum() == 0
+
+
+@pytest.mark.parametrize("coarse_only", [False, True])
+def test_the_single_shield_also_searches_the_fine_grid(monkeypatch, coarse_only):
+    import wrappers.shield as shield_module
+    from agents import ReversingPolicy
+
+    if coarse_only:
+        monkeypatch.setattr(shield_module, "REFINED_ACTIONS", shield_module.SEARCH_ACTIONS)
+    disturbance = multigoal_env.WorstCaseDisturbance(speed=1.0, turn_rate=1.0)
+    env = SupervisorWrapper(
+        gym.make("MultigoalUnicycle-v0", scenario=wall_layout(), dt=0.05, disturbance=disturbance)
+    )
+    policy, uncertified = ReversingPolicy(), 0
+    for seed in (1, 3):  # the trace's episodes that reached the mouth of a gap first
+        obs, _ = env.reset(seed=seed)
+        for _ in range(300):
+            obs, _, terminated, truncated, info = env.step(policy.predict(obs, deterministic=True)[0])
+            assert info["cost"] == 0.0
+            uncertified += not info["certified"]
+            if terminated or truncated:
+                break
+    assert (uncertified > 0) if coarse_only else uncertified == 0
+
+
+def test_the_batched_search_in_chunks_finds_what_one_call_finds(monkeypatch):
+    import wrappers.shield as shield_module
+    from wrappers.certificate import REFINED_ACTIONS
+
+    disturbance = multigoal_env.WorstCaseDisturbance(speed=1.0, turn_rate=1.0)
+    env = VectorSupervisorWrapper(
+        MultigoalUnicycleVectorEnv(5, scenario=wall_layout(), dt=0.05, disturbance=disturbance)
+    )
+    states = np.array([(0.05, 1.155, -3.06), (0.8026, 1.174, -0.0669), (-0.0493, 1.1638, -0.0858)] * 2)[:5]
+    states[3:, 1] += 0.3  # two farther from the wall
+    env.reset(seed=0, options={"state": states})
+    plant, rows = env.core.plant, np.arange(5)
+    layouts = shield_module._subset(env.unwrapped.layouts, rows)
+    whole = plant._search(rows, layouts, REFINED_ACTIONS)
+    monkeypatch.setattr(shield_module, "_SEARCH_ROWS", 2 * len(REFINED_ACTIONS) + 1)  # chunks of 2
+    parts = plant._search(rows, layouts, REFINED_ACTIONS)
+    np.testing.assert_array_equal(parts[0], whole[0])
+    np.testing.assert_array_equal(parts[1], whole[1])
+    assert whole[1].all()  # the mouths of the gaps included

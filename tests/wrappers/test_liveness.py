@@ -198,11 +198,14 @@ def test_without_the_hold_on_the_way_to_b_the_run_behind_a_clutter_obstacle_cycl
     # The mutant the test above must catch: released as soon as in the grown X1 with tau_D
     # passed, long before B, the go-to-goal step was refused again a few steps later, each new
     # activation latched a B from where the last had left the robot, and the robot cycled by
-    # its start (about 280 switches in 120 s, 2.08 m from the goal).
+    # its start (about 280 switches in 120 s, 2.08 m from the goal). Along that cycle the
+    # shield's coarse search grid had no certified action at times, and the step the fine grid
+    # finds there breaks the cycle: the mutant stops the search at the coarse grid too.
     from agents import ObstacleAvoider
 
     monkeypatch.setattr(ObstacleAvoider, "holds", None)
     monkeypatch.setattr(ObstacleAvoider, "holds_batch", None)
+    _coarse_search_only(monkeypatch)
     alone, supervised = behind_a_clutter_obstacle(False), behind_a_clutter_obstacle(True)
     with pytest.raises(AssertionError):
         check_ends_where_alone_ends(alone, supervised)
@@ -326,9 +329,19 @@ def _without_the_latched_wall(monkeypatch):
     monkeypatch.setattr(ObstacleAvoider, "_round_the_cluster", round_the_others)
 
 
+def _coarse_search_only(monkeypatch):
+    """The mutant: the shield's last-resort search stops at the coarse grid (no fine one)."""
+    import wrappers.shield
+
+    monkeypatch.setattr(wrappers.shield, "REFINED_ACTIONS", wrappers.shield.SEARCH_ACTIONS)
+
+
 def test_without_the_latched_wall_the_biased_runs_end_beyond_the_controller_alone(monkeypatch):
     # The mutant the test above must catch: each of its starts then ends beyond alone's 0.5 m.
+    # The shield's fine search grid rescues these runs too (where no coarse action is certified
+    # it finds a slow step that is), so the mutant takes out both.
     _without_the_latched_wall(monkeypatch)
+    _coarse_search_only(monkeypatch)
     for layout, index in SELF_WALLED:
         alone, supervised = by_a_self_walled_way(layout, index, False), by_a_self_walled_way(layout, index)
         with pytest.raises(AssertionError):
