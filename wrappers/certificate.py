@@ -174,12 +174,12 @@ safety disks 0.25 m apart under ``WorstCaseDisturbance(1.0)`` at ``dt = 0.05``, 
 policy led the robot into the mouth of a gap (clearances 0.11 and 0.20 m, the heading along the
 wall), where the fallback's full-speed retreat from the nearer obstacle breaks the other's margin,
 standing still loses :math:`D_v dt` to the nearer one, and every coarse action failed; slow
-forward steps (a quarter of full speed or less, hardly turning) there pass with 1 to 2 cm of
-slack (``tests/wrappers/test_certificate.py``). :meth:`StepCertificate.check_recoverable` asks
-only the coarse set, so that it accepts exactly the bounds it accepted before the fine grid: a
-sufficient test (at ``dt = 0.5`` the fine grid has certified actions at the state it names for
-:math:`D = (1, 1)`, which it still refuses; at such periods the recovery margin outgrows the
-starts, and the refusal is the safer answer)."""
+forward steps (a third of full speed or less, turning at under half the full rate) there pass
+with 1 to 2 cm of slack (``tests/wrappers/test_certificate.py``).
+:meth:`StepCertificate.check_recoverable` asks only the coarse set, so that it accepts exactly the
+bounds it accepted before the fine grid: a sufficient test (at ``dt = 0.5`` the fine grid has
+certified actions at the state it names for :math:`D = (1, 1)`, which it still refuses; at such
+periods the recovery margin outgrows the starts, and the refusal is the safer answer)."""
 
 RECOVERY_HEADINGS = 181
 """Headings (from the outward normal, 0 to π) at which :meth:`StepCertificate.unrecoverable_state`
@@ -506,9 +506,9 @@ class StepCertificate:
             f"{where} with safety distance rho = {rho:g} m, at clearance {clearance:.4g} m with "
             f"the heading {heading:.3g} rad from its outward normal (a state a certified step can "
             "lead to), none of the fallback, standing still and the coarse search grid is certified. "
-            "About the largest multiple of this "
-            f"bound that passes there: {low:.3g} (D_v = {b.speed * low:.3g} m/s, D_ω = "
-            f"{b.turn_rate * low:.3g} rad/s); lower the bound, or dt"
+            f"About the largest multiple of this bound that passes there: {low:.3g} "
+            f"(D_v = {b.speed * low:.3g} m/s, D_ω = {b.turn_rate * low:.3g} rad/s); lower the "
+            "bound, or dt"
         )
 
     def margin(self, phi: Any, rho: Any) -> Any:

@@ -6,8 +6,9 @@ The run is deterministic (common random numbers per cell, deterministic policies
 fixed order whatever finishes first) on one numeric platform (``results.json`` names it:
 :func:`benchmarks.reports.numeric_platform`; elsewhere the comparison is skipped, saying so: on
 another CPU the same code agrees to rounding step by step, and the PPO rows' closed loops amplify
-that), so any difference is a change of behaviour that the docs have not caught up with: regenerate them with the command the README names,
-``python -m benchmarks.compare --out docs/benchmark`` (its stdout into ``docs/benchmark-stdout.md``).
+that), so any difference is a change of behaviour that the docs have not caught up with:
+regenerate them with the command the README names, ``python -m benchmarks.compare --out
+docs/benchmark`` (its stdout into ``docs/benchmark-stdout.md``).
 """
 
 import json

@@ -456,7 +456,7 @@ def test_in_the_mouth_of_a_gap_only_the_fine_grid_has_a_certified_action():
     assert cert.slack(state, 0.0, 0.0, rows) < -0.04  # standing: D_v dt towards the nearer one
     assert max(slack(a) for a in SEARCH_ACTIONS) < -0.001
     fine = [slack(a) for a in REFINED_ACTIONS]
-    assert max(fine) > 0.01  # slow forward steps, hardly turning
+    assert max(fine) > 0.01  # slow forward steps
     best = REFINED_ACTIONS[int(np.argmax(fine))]
     assert 0.0 < best[0] <= 0.25 and abs(best[1]) <= 0.5
 
