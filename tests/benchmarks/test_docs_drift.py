@@ -40,6 +40,13 @@ def test_the_committed_results_name_the_platform_that_produced_them():
     assert set(_committed_platform() or {}) == set(numeric_platform())
 
 
+def test_on_another_platform_the_byte_for_byte_comparison_is_skipped_saying_why(monkeypatch, tmp_path):
+    other = {**numeric_platform(), "numpy_simd": "X86_V4 AVX512_ICL"}
+    monkeypatch.setitem(globals(), "numeric_platform", lambda: other)
+    with pytest.raises(pytest.skip.Exception, match="regenerate it here"):
+        test_a_fresh_default_benchmark_reproduces_the_committed_results(tmp_path, None)
+
+
 @pytest.mark.slow
 def test_a_fresh_default_benchmark_reproduces_the_committed_results(tmp_path, capsys):
     committed, here = _committed_platform(), numeric_platform()
