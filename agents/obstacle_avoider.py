@@ -28,7 +28,12 @@ Under a bias the certificate passes no gap much narrower than the way radii leav
 excess, 13 of the 288 starts of the third clutter layout ended up to 1.55 m from the goal at
 ``dt = 0.2`` under 0.5); with the way radius alone, a robot in a pocket between three obstacles
 found no way (4 short of the goal under a uniform 0.5, 5 beyond the controller alone's 0.5 m
-under a bias); with three quarters, none."""
+under a bias); with three quarters, none. Where neither leaves a way, the way of the widest
+berth (:func:`_widest_way`)."""
+_BISECTIONS = 12
+"""The bisection steps of the widest common berth that leaves a way round a cluster, beyond the
+safety disks as the avoider sees them, up to the largest excess of the radii of the last of
+:data:`_WAY_SHARES` over them (to 1/4096 of it, about 0.1 mm in clutter; :func:`_widest_way`)."""
 _LATCH = 7
 """The columns of a latch row without a planned way: ``(c, A, B, active)``."""
 _TANGENT = 0.999
@@ -333,7 +338,16 @@ class ObstacleAvoider(AnalyticPolicy):
       the batch needs no state beyond the latch); past the last waypoint it is past B. The
       activation holds (:meth:`holds`) while the straight way from the robot to the goal passes
       within the way radius of *any* obstacle, short of the last waypoint, for at most
-      :meth:`hold_time` of the whole way (each leg with its turn). In clutter at ``dt = 0.2``
+      :meth:`hold_time` of the whole way (each leg with its turn). Where no berth of
+      :data:`_WAY_SHARES` leaves a way (every gap into a ringed goal narrower than they keep),
+      the way is the one of the widest common berth that leaves one (:func:`_widest_way`): the
+      way of the widest bottleneck, through its narrowest gap in the middle, where the
+      certificate's steps have the most room (a heuristic: B is the goal where that way is
+      straight). On the 25-layout scan's seed 20 (the goal ringed by three obstacles whose safety
+      disks leave gaps of 0.37, 0.50 and 0.73 m, the widest opening onto a pocket that a fourth
+      closes with gaps of 0.49 and 0.61 m: the way's bottleneck is the pocket's 0.61 m gap), at
+      ``dt = 0.2`` under a uniform 0.5, 82 of the 288 runs reached the goal before, all 288 with
+      it. In clutter at ``dt = 0.2``
       under 0.5, the 6 runs of ``python -m benchmarks.liveness --scenario clutter --seconds
       120`` short of the goal under a uniform disturbance reached it, and the 15 that ended
       beyond the controller alone's 0.50 m under a bias (up to 2.02 m) ended within it (the
@@ -730,6 +744,10 @@ class ObstacleAvoider(AnalyticPolicy):
                 points = plan_way(start, end, centers[i], radii)
                 if points is not None:
                     break
+            if points is None:  # every gap narrower than those berths: the widest that is open
+                points = _widest_way(start, end, centers[i], rho[i], radii)
+                if points is not None and not len(points):  # straight on at that berth: B is the goal
+                    points = np.array([end])
             if points is None or not len(points):
                 continue  # no way round (or none needed by the planner's own test): B stands
             points = points[:_WAYPOINTS]
@@ -925,6 +943,51 @@ class ObstacleAvoider(AnalyticPolicy):
         if np.ndim(observed.state) == 1:
             return v[0], omega[0]
         return v, omega
+
+
+def _widest_way(
+    start: np.ndarray, goal: tuple[float, float], centers: np.ndarray, rho: np.ndarray, outer: np.ndarray
+) -> np.ndarray | None:
+    r"""The way round the disks of the widest common berth that leaves one: radii
+    :math:`ρ_k + t` with about the largest :math:`t` in :math:`(0, T]`,
+    :math:`T = \max_k(\text{outer}_k - ρ_k)` (:func:`agents.way_planner.plan_way`, :math:`t`
+    bisected :data:`_BISECTIONS` times), or None if even :math:`t = 2^{-12} T` leaves none
+    (an empty way where the straight way is free at that berth).
+
+    Smaller disks leave every way larger ones leave, so for the disks themselves a way exists
+    exactly for :math:`t` below some :math:`t^*` (and, as measured, for the planner's polygons:
+    no exception in 150 random rings scanned in 2.5 mm steps of :math:`t`, in a review); the
+    bisection then finds the way of about the widest bottleneck: the way whose least clearance
+    from the safety disks (as the avoider sees them) is about the largest of any way to the goal,
+    its narrowest gap passed in the middle (to within the polygons' corners, 2 % of the radii).
+    A heuristic, not a guarantee of passage: the certificate passes a gap in several steps only
+    where a step can end across it, at its reach from both disks (:math:`r(v) + M(φ)` of
+    :mod:`wrappers.certificate`, which slower steps and headings along a normal lower), and a
+    single long step may cross a narrower gap whole; the way of the widest bottleneck is the one
+    where those ends have the most room. Elsewhere it keeps only the berth :math:`t^*` from
+    every obstacle, less than the way radii ask. Thirteen plans of a few milliseconds, only for
+    activations where no wider berth leaves a way.
+
+    :param start: the activation point A.
+    :param goal: the goal.
+    :param centers: the obstacles' centres ``(m, 2)``.
+    :param rho: their safety distances as the avoider sees them ``(m,)`` (0: no obstacle).
+    :param outer: the radii that left no way ``(m,)``.
+    """
+    real = rho > 0.0
+    most = float(np.max(np.where(real, outer - rho, 0.0), initial=0.0))
+    low, high = 0.0, 1.0
+    best = plan_way(start, goal, centers, np.where(real, rho + 2.0**-_BISECTIONS * most, 0.0))
+    if best is None:
+        return None
+    for _ in range(_BISECTIONS):
+        share = 0.5 * (low + high)
+        points = plan_way(start, goal, centers, np.where(real, rho + share * most, 0.0))
+        if points is None:
+            high = share
+        else:
+            low, best = share, points
+    return best
 
 
 def _one_layout(scenario: Any) -> LayoutBatch:

@@ -214,7 +214,7 @@ def measure(
         ``(scenario, states)`` groups for ``"clutter"`` (default :func:`clutter_band`).
     :param scenario: ``"paper"`` or ``"clutter"``.
     :param first_seed: the seed of the first clutter group (:func:`clutter_band`'s ``seed``),
-        which the layouts' tallies are named by.
+        which the layouts' tallies are named by, and the default groups are drawn from.
     """
     from multigoal_env import ConstantBiasDisturbance, UniformDisturbance
 
@@ -227,7 +227,7 @@ def measure(
     if scenario == "paper":
         groups = [("paper", band_starts() if starts is None else starts)]
     else:
-        groups = clutter_band() if starts is None else starts
+        groups = clutter_band(seed=first_seed) if starts is None else starts
     per_layout = [
         run(states, dt, disturbance, supervised=supervised, seconds=seconds, scenario=layout)
         for layout, states in groups

@@ -807,3 +807,120 @@ def test_on_the_way_round_the_hold_lasts_while_any_obstacle_walls_the_way_on():
     assert not late[0]  # for at most the hold time
     past = way[-1] + 0.01 * (way[-1] - way[-2])
     assert not avoider.holds_batch(np.array([[*past, 0.0]]), row[None], layout, np.array([0.5]))[0]
+
+
+RING_BEARINGS = (0.0, 80.0, 170.0, 255.0)
+"""Four obstacles of ρ 0.55 about the goal, 1 m from it: gaps of 0.186, 0.314, 0.251 and (from
+255° round to 0°) 0.487 m between their safety disks; the release disks (R = 0.6) disjoint."""
+
+
+def _ring(rho=0.55, big_r=0.6, turn=0.0):
+    centers = [(math.cos(math.radians(b + turn)), math.sin(math.radians(b + turn))) for b in RING_BEARINGS]
+    return Scenario(goal=(0.0, 0.0), obstacles=tuple(Obstacle(c, rho, big_r) for c in centers), name="ring")
+
+
+def _least_distances(points, centers):
+    """The least distance of the polyline ``points`` from each centre."""
+    return np.array(
+        [min(_segment_distance_by_hand(p, q, c) for p, q in itertools.pairwise(points)) for c in centers]
+    )
+
+
+# The share of a radius that the planner's 16-gons stand out beyond their disks at the corners.
+CORNERS = 1.0 / math.cos(math.pi / 16) - 1.0
+
+
+@pytest.mark.parametrize("turn", [0.0, 5.0, 12.5])
+def test_the_widest_way_passes_the_widest_gap_in_its_middle(turn):
+    from agents.obstacle_avoider import _widest_way
+    from agents.way_planner import plan_way
+
+    ring = _ring(turn=turn)
+    centers = np.array(ring.centers)
+    rho = np.array(ring.safety_distances)
+    start = (2.5 * math.cos(math.radians(125.0 + turn)), 2.5 * math.sin(math.radians(125.0 + turn)))
+    assert plan_way(start, ring.goal, centers, np.full(4, 0.9)) is None  # every gap closed at 0.9
+    way = _widest_way(np.array(start), ring.goal, centers, rho, np.full(4, 0.9))
+    least = _least_distances([start, *way, ring.goal], centers)
+    # The widest gap's half width: 1 m from the goal, 105° apart, its centres 2 sin(52.5°) apart;
+    # the polygons' corners may close it up to their 2 % beyond the disks.
+    half = math.sin(math.radians(52.5))
+    assert half * (1.0 - CORNERS) <= least[0] <= half + 1e-9
+    assert abs(least[0] - least[3]) < 1e-3  # through its middle
+    assert np.all(least >= half * (1.0 - CORNERS))  # and no nearer any other
+    # The shortest way about the safety disks themselves goes straight through the gap in front
+    # (90° apart: sin 45° = 0.707 m from its centres).
+    shortest = plan_way(start, ring.goal, centers, rho)
+    assert len(shortest) == 0
+    assert _least_distances([start, ring.goal], centers)[1:3] == pytest.approx([math.sqrt(0.5)] * 2)
+
+
+def test_no_widest_way_where_the_safety_disks_close_the_ring():
+    from agents.obstacle_avoider import _widest_way
+
+    ring = _ring()
+    centers = np.array(ring.centers)
+    start = np.array([2.5, 0.5])
+    assert _widest_way(start, ring.goal, centers, np.full(4, 0.82), np.full(4, 0.9)) is None
+
+
+def test_where_no_berth_of_the_shares_leaves_a_way_the_avoider_takes_the_widest(monkeypatch):
+    # A clearing margin of 0.4: the way radii (0.999, the goal's distance) and three quarters of
+    # their excess (0.90) close every gap of the ring; the avoider plans the widest way instead,
+    # through the 0.487 m gap, rather than keep a B whose way on is walled.
+    import agents.obstacle_avoider as module
+
+    ring = _ring()
+    avoider = ObstacleAvoider(clearing_margin=0.4)
+    c = ring.centers[1]
+    out = math.radians(80.0)
+    state = (c[0] + 0.62 * math.cos(out), c[1] + 0.62 * math.sin(out), out + math.pi)
+    row, way = _way_of(avoider, state, ring)
+    assert len(way) >= 2
+    least = _least_distances([state[:2], *way, ring.goal], ring.centers)
+    half = math.sin(math.radians(52.5))
+    assert half * (1.0 - CORNERS) <= least[0] <= half + 1e-9 and abs(least[0] - least[3]) < 1e-3
+    # The mutant: without the widest way, no way at all (B about the latched obstacle stands).
+    monkeypatch.setattr(module, "_widest_way", lambda *args: None)
+    row, way = _way_of(avoider, state, ring)
+    assert row[7] == 0.0 and len(way) == 1
+
+
+def test_where_the_widest_way_is_straight_on_b_is_the_goal(monkeypatch):
+    # Inside the ring, below the 80° obstacle: the way on from its B is walled at every berth of
+    # the shares, and at the widest common berth the straight way from A to the goal is free.
+    # B is then the goal itself, not the B whose way on is walled.
+    import agents.obstacle_avoider as module
+
+    ring = _ring()
+    avoider = ObstacleAvoider(clearing_margin=0.4)
+    state = (0.242, -0.485, 0.906)
+    widest = []
+    original = module._widest_way
+    monkeypatch.setattr(module, "_widest_way", lambda *args: widest.append(original(*args)) or widest[-1])
+    row, way = _way_of(avoider, state, ring)
+    assert len(widest) == 1 and widest[0].shape == (0, 2)  # straight on at that berth
+    assert tuple(avoider.target) == ring.goal and row[7] == 0.0
+    monkeypatch.setattr(module, "_widest_way", lambda *args: None)  # as when no way is found
+    avoider.reset(state, ring)
+    assert tuple(avoider.target) != ring.goal
+
+
+def test_a_way_longer_than_the_latch_row_keeps_its_first_waypoints(monkeypatch):
+    # From outside the ring, west of its 80° obstacle, the widest way goes round the 170° and
+    # 255° ones to the gap from 255° to 0°, hugging the polygons: more waypoints than a latch row
+    # holds. The row keeps the first _WAYPOINTS (B and 11 more), in order.
+    import agents.obstacle_avoider as module
+
+    ring = _ring()
+    widest = []
+    original = module._widest_way
+    monkeypatch.setattr(module, "_widest_way", lambda *args: widest.append(original(*args)) or widest[-1])
+    avoider = ObstacleAvoider(clearing_margin=0.4)
+    c = ring.centers[1]
+    out = math.radians(180.0)
+    state = (c[0] + 0.62 * math.cos(out), c[1] + 0.62 * math.sin(out), out + math.pi)
+    row, way = _way_of(avoider, state, ring)
+    assert len(widest) == 1 and len(widest[0]) > module._WAYPOINTS
+    assert row[7] == module._WAYPOINTS - 1
+    np.testing.assert_array_equal(way, widest[0][: module._WAYPOINTS])

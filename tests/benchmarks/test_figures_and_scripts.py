@@ -106,6 +106,23 @@ def test_liveness_by_layout_names_each_clutter_layout_by_its_seed(capsys):
     assert "| layout seed |" not in capsys.readouterr().out  # only when asked
 
 
+def test_liveness_measure_draws_its_default_clutter_layouts_from_the_first_seed(monkeypatch):
+    # Without starts, the groups are clutter_band's from first_seed: the tallies' names and the
+    # layouts run agree (they could disagree when the default groups were always seed 0's).
+    seen = []
+    real = liveness.clutter_band
+
+    def two_starts(layouts=3, bearings=6, headings=2, seed=0):
+        seen.append(seed)
+        scenario, states = real(layouts=1, seed=seed)[0]
+        return [(scenario, states[:2])]
+
+    monkeypatch.setattr(liveness, "clutter_band", two_starts)
+    row = liveness.measure(0.2, "none", 0.0, supervised=False, seconds=0.4, scenario="clutter", first_seed=7)
+    assert seen == [7]
+    assert [(t.seed, t.runs) for t in row.layouts] == [(7, 2)]
+
+
 def test_liveness_rows_without_disturbance_come_once_per_period_whatever_the_bounds():
     starts = liveness.band_starts(bearings=2, headings=1)
     rows = liveness.measure_rows([0.2, 0.05], ["none", "uniform"], [0.25, 0.5], seconds=0.4, starts=starts)

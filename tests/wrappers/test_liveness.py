@@ -152,9 +152,25 @@ BEHIND = 65
 behind it."""
 
 
-def clutter_episode(layout, index, *, dt, disturbance, max_steps, supervised=True):
+class _Certified:
+    """Records the shield's ``info["certified"]`` of every step, around the supervised env."""
+
+    def __init__(self, env, into):
+        self.env, self.into = env, into
+
+    def __getattr__(self, name):
+        return getattr(self.env, name)
+
+    def step(self, action):
+        result = self.env.step(action)
+        self.into.append(bool(result[-1]["certified"]))
+        return result
+
+
+def clutter_episode(layout, index, *, dt, disturbance, max_steps, supervised=True, certified=None):
     """Start ``index`` of clutter layout ``layout`` (:func:`clutter_band`, seed ``layout``) under
-    ``disturbance``, as benchmarks.liveness.run runs it (seeded by its index), supervised or alone."""
+    ``disturbance``, as benchmarks.liveness.run runs it (seeded by its index), supervised or alone
+    (supervised, each step's ``info["certified"]`` appended to ``certified`` if given)."""
     from agents import GoalStabilizer
     from agents.recording import record_episode
     from multigoal_env import MultigoalUnicycleEnv
@@ -165,6 +181,8 @@ def clutter_episode(layout, index, *, dt, disturbance, max_steps, supervised=Tru
         scenario=scenario, dt=dt, disturbance=disturbance, terminate_on_violation=False
     )
     env = SupervisorWrapper(env) if supervised else env
+    if certified is not None:
+        env = _Certified(env, certified)
     policy = GoalStabilizer(scaling=env.unwrapped.action_scaling)
     return record_episode(env, policy, seed=index, options={"state": starts[index]}, max_steps=max_steps)
 
@@ -398,3 +416,42 @@ def test_with_the_papers_b_within_r_plus_m_the_run_by_the_gap_cycles(monkeypatch
     with pytest.raises(AssertionError):
         check_ends_where_alone_ends(alone, supervised)
     assert supervised.switches.sum() > 200
+
+
+RINGED = 20
+"""Clutter layout seed 20 of the 25-layout scan: the goal ringed by three obstacles whose safety
+disks leave gaps of 0.37, 0.50 and 0.73 m, the widest opening onto a pocket that a fourth closes
+with gaps of 0.49 and 0.61 m; all narrower than the berths of the way round a cluster under 0.5 at
+dt = 0.2. The way of the widest bottleneck goes in through the pocket's 0.61 m gap; a step ends
+certified in it only below about 2.2 m/s (r(v) + M(π/2) = 0.28 + 0.01 v m from each disk at right
+angles to their normals: 0.31 m at full speed, more than half the gap)."""
+RINGED_STARTS = (0, 4, 12)
+"""Starts of :data:`RINGED` that ended short of the goal under a uniform 0.5 at dt = 0.2 before the
+way of the widest berth (82 of its 288 starts reached the goal; now all)."""
+
+
+def into_the_ringed_goal(index, certified=None):
+    """Start ``index`` of :data:`RINGED` under a uniform disturbance of 0.5 at dt = 0.2."""
+    disturbance = UniformDisturbance(speed=0.5, turn_rate=0.5)
+    return clutter_episode(RINGED, index, dt=0.2, disturbance=disturbance, max_steps=600, certified=certified)
+
+
+def test_into_a_ringed_goal_the_supervised_runs_take_the_widest_gap_and_reach_it():
+    # No berth of the way round a cluster leaves a way: the avoider plans the way of the widest
+    # berth (agents.obstacle_avoider._widest_way), through the 0.61 m gap.
+    for index in RINGED_STARTS:
+        certified = []
+        trajectory = into_the_ringed_goal(index, certified)
+        assert trajectory.success and trajectory.clearance.min() >= 0.0
+        assert len(certified) == len(trajectory.clearance) - 1 and all(
+            certified[2:]
+        )  # (band starts on ρ + 1 nm)
+
+
+def test_without_the_widest_way_the_runs_into_the_ringed_goal_stay_short(monkeypatch):
+    # The mutant the test above must catch: the B about the latched obstacle stands, its way on
+    # walled; the robots wander about the ring for the whole two minutes.
+    import agents.obstacle_avoider
+
+    monkeypatch.setattr(agents.obstacle_avoider, "_widest_way", lambda *args: None)
+    assert not any(into_the_ringed_goal(index).success for index in RINGED_STARTS)
