@@ -954,12 +954,16 @@ def _widest_way(
     bisected :data:`_BISECTIONS` times), or None if even :math:`t = 2^{-12} T` leaves none
     (an empty way where the straight way is free at that berth).
 
-    Smaller disks leave every way larger ones leave, so for the disks themselves a way exists
-    exactly for :math:`t` below some :math:`t^*` (and, as measured, for the planner's polygons:
-    no exception in 150 random rings scanned in 2.5 mm steps of :math:`t`, in a review); the
-    bisection then finds the way of about the widest bottleneck: the way whose least clearance
-    from the safety disks (as the avoider sees them) is about the largest of any way to the goal,
-    its narrowest gap passed in the middle (to within the polygons' corners, 2 % of the radii).
+    While no disk reaches the goal, larger disks leave no way that smaller ones do not, so a way
+    exists exactly for :math:`t` below some :math:`t^*` (for the planner's polygons too, which
+    ``tests/agents/test_way_planner.py`` checks on random rings), and the bisection finds the way
+    of about the widest bottleneck: the way whose least clearance from the safety disks (as the
+    avoider sees them) is about the largest of any way to the goal, its narrowest gap passed in
+    the middle (to within the polygons' corners, 2 % of the radii). Beyond the goal's clearance
+    the planner lets the way into the goal pass within a disk no deeper than the goal, and a
+    larger berth can open a way again (that test shows one): there the bisection still ends on a
+    berth that leaves a way, not always the widest. (On the scan's seed 20 the way in needs such
+    a berth: 0.223 m, where the disk nearest the goal reaches it at 0.219 m.)
     A heuristic, not a guarantee of passage: the certificate passes a gap in several steps only
     where a step can end across it, at its reach from both disks (:math:`r(v) + M(φ)` of
     :mod:`wrappers.certificate`, which slower steps and headings along a normal lower), and a

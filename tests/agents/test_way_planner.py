@@ -105,6 +105,47 @@ def test_every_way_found_keeps_out_of_every_disk(disks, start):
         check_way(start, goal, centers, radii, way)
 
 
+def _random_ring(seed, count):
+    """``count`` disks of radius 0.2 to 0.6 m about the goal (the origin), 0.8 to 1.5 m from it,
+    and a start 3 m out."""
+    rng = np.random.default_rng(seed)
+    bearings = np.sort(rng.uniform(0.0, 2.0 * math.pi, count))
+    distance = rng.uniform(0.8, 1.5, count)
+    centers = np.stack([distance * np.cos(bearings), distance * np.sin(bearings)], axis=1)
+    radii = rng.uniform(0.2, 0.6, count)
+    b = rng.uniform(0.0, 2.0 * math.pi)
+    return centers, radii, (3.0 * math.cos(b), 3.0 * math.sin(b))
+
+
+def _ways_by_berth(centers, radii, start, berths):
+    return [plan_way(start, (0.0, 0.0), centers, radii + t) is not None for t in berths]
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), count=st.integers(3, 6))
+def test_larger_disks_leave_no_way_smaller_ones_do_not_while_the_goal_is_outside_them(seed, count):
+    # What the avoider's bisection of the widest berth relies on (agents.obstacle_avoider's
+    # _widest_way): grown by a common berth t, the disks leave a way exactly for t below some t*,
+    # as long as no disk reaches the goal (the start stays 3 m out).
+    centers, radii, start = _random_ring(seed, count)
+    room = float(np.min(np.hypot(*centers.T) - radii))  # the goal's clearance
+    assume(room > 0.01)
+    found = _ways_by_berth(centers, radii, start, np.linspace(0.0, 0.999 * room, 41))
+    closed = found.index(False) if False in found else len(found)
+    assert not any(found[closed:])
+
+
+def test_a_disk_that_swallows_the_goal_can_open_a_way_again():
+    # Beyond the goal's clearance, a way into the goal may pass within a disk no deeper than the
+    # goal itself: larger disks then can leave a way that smaller ones did not (here about
+    # t = 0.6 m, where the disk 0.866 m from the goal reaches it).
+    centers, radii, start = _random_ring(3, 3)
+    found = _ways_by_berth(centers, radii, start, np.linspace(0.0, 0.8, 161))
+    closed = found.index(False)
+    assert any(found[closed:])
+    assert np.linspace(0.0, 0.8, 161)[closed] > float(np.min(np.hypot(*centers.T) - radii))
+
+
 def test_beyond_the_most_disks_no_way_is_planned():
     # The time grows as the square of the nodes times the disks: past MOST_DISKS the planner
     # gives up (the avoider keeps its B), unless the straight way is free.
