@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from agents.policy import AnalyticPolicy, Point, Pose, check_fraction, check_gain
-from agents.way_planner import plan_way
+from agents.way_planner import corner_depth, plan_way
 from multigoal_env.action import ActionScaling
 from multigoal_env.mathops import ops_for
 from multigoal_env.observation import ObservedState
@@ -163,6 +163,7 @@ def obstacle_avoider_law(
     exit_center: Point | None = None,
     in_release_set: Any = True,
     speed_margin: float = 0.0,
+    leg_epsilon: Any = None,
 ) -> tuple[Any, Any]:
     """The avoidance law towards the latched B, elementwise. See :class:`ObstacleAvoider`.
 
@@ -176,9 +177,13 @@ def obstacle_avoider_law(
         :math:`|p - c_k| - R_k`), for the push-out past B; the latched centre by default.
     :param in_release_set: whether the robot is in X1 (every :math:`|p - c_k| \\ge R_k`).
     :param speed_margin: added to the speed law while driving [m/s] (see :class:`ObstacleAvoider`).
+    :param leg_epsilon: the heading tolerance on the way to ``target`` (elementwise), ``epsilon``
+        by default: the avoider's ``way_epsilon`` on the legs after B of a planned way; the push
+        out of a release disk past the way's end keeps ``epsilon``.
     """
     exit_center = center if exit_center is None else exit_center
-    v_b, omega_b, en_route = _toward_target(pose, center, activation, target, k2, epsilon, speed_margin)
+    leg_epsilon = epsilon if leg_epsilon is None else leg_epsilon
+    v_b, omega_b, en_route = _toward_target(pose, center, activation, target, k2, leg_epsilon, speed_margin)
     v_out, omega_out = _out_of_disk(pose, exit_center, k2, epsilon, speed_margin)
     ops = ops_for(v_b, v_out, in_release_set)
     # Past B: at rest in X1; outside it, straight out of the release disk the robot is in.
@@ -188,9 +193,7 @@ def obstacle_avoider_law(
     return v, omega
 
 
-def _toward_target(
-    pose: Pose, c: Point, a: Point, b: Point, k2: float, epsilon: float, margin: float
-) -> tuple:
+def _toward_target(pose: Pose, c: Point, a: Point, b: Point, k2: float, epsilon: Any, margin: float) -> tuple:
     """The law's way to B from the latched c, A and B, ``(v, ω)``, and whether the robot is still
     on it (not yet past the line through B perpendicular to A→B), elementwise; ``margin`` is the
     speed margin."""
@@ -354,6 +357,24 @@ class ObstacleAvoider(AnalyticPolicy):
       README has the whole table). A way is planned only for those activations (a few
       milliseconds each), never about a single obstacle; without a declared bound the latch
       rows are the 7 columns ``(c, A, B, active)`` and nothing changes.
+    * **Turning through a waypoint (on a way round a cluster).** On the legs after B the robot
+      drives while :math:`|\alpha| \le` ``way_epsilon`` :math:`\pi` (:math:`\pi/4` by default),
+      not only within the paper's :math:`\varepsilon\pi`; on the chord A→B the law is the
+      paper's. A way round the polygons of :func:`agents.way_planner.plan_way` turns by
+      :math:`2\pi/16` at each vertex (more between two obstacles): with the paper's
+      :math:`\varepsilon = 1/24` the robot stood to turn at every one, and standing, a constant
+      speed disturbance moves it :math:`D_v\,dt` along its heading: under a negative bias, back
+      across the line that had ended the leg, onto the leg before, which it then drove again.
+      Driving, its speed is at least :math:`|p - c| > 0` whatever the disturbance (the speed
+      margin), the distance to the leg's end falls at :math:`v\cos\alpha > 0`, and the closed
+      loop is still :math:`\dot\alpha = -k_2\alpha`, so :meth:`hold_time` still holds. On the
+      25-layout scan's seed 20 at ``dt = 0.2`` under a bias of 0.5 (``python -m
+      benchmarks.liveness --scenario clutter --layouts 1 --first-layout 20 --dt 0.2 --bound 0.5
+      --models bias --seconds 120``), with the widest way backed off (:func:`_widest_way`), the
+      runs end at most 1.41 m from the goal, 2.82 m before (alone: 0.500); counted over the same
+      runs' final distances, all but one end within alone's 0.500 m: 225 of 288 before, 265 with
+      the backed-off way alone and 254 with this alone (``tests/wrappers/test_liveness.py`` has
+      three of them and both mutants).
     * **Every obstacle is seen.** If the segment A→B passes through the release disk of another
       obstacle (a tight layout, where the paper's construction does not apply), B is taken on the
       other side of the line goal–c, and if that is blocked too, straight out from c at
@@ -379,6 +400,9 @@ class ObstacleAvoider(AnalyticPolicy):
     :param speed_margin: added to the speed law while driving [m/s], >= 0 (0: the paper's law).
     :param clearing_margin: how much wider than :math:`R + m` the way from a far B to the goal
         must clear the obstacle [m], >= 0 (:meth:`latch_distance`; 0: the release disk's own).
+    :param way_epsilon: the heading tolerance, as a fraction of π, on the legs after B of a way
+        round a cluster, in ``[epsilon, 0.5)`` (the class notes: *turning through a waypoint*;
+        ``epsilon``: the paper's tolerance there too). Only a ``clearing_margin`` plans such ways.
     """
 
     def __init__(
@@ -390,10 +414,16 @@ class ObstacleAvoider(AnalyticPolicy):
         scaling: ActionScaling | None = None,
         speed_margin: float = 0.0,
         clearing_margin: float = 0.0,
+        way_epsilon: float = 0.25,
     ) -> None:
         super().__init__(scaling=scaling)
         self.k2 = check_gain("k2", k2)
         self.epsilon = check_fraction("epsilon", epsilon)
+        self.way_epsilon = check_fraction("way_epsilon", way_epsilon)
+        if self.way_epsilon < self.epsilon:
+            raise ValueError(
+                f"Expected `way_epsilon` >= `epsilon` ({self.epsilon!r}), actually: {way_epsilon!r}"
+            )
         if not (is_real(margin) and 0.0 < margin <= 1.0):
             raise ValueError(f"Expected `margin` in (0, 1], actually: {margin!r}")
         self.margin = float(margin)
@@ -408,7 +438,8 @@ class ObstacleAvoider(AnalyticPolicy):
     def __repr__(self) -> str:
         return (
             f"ObstacleAvoider(k2={self.k2:g}, epsilon={self.epsilon:g}, margin={self.margin:g}, "
-            f"speed_margin={self.speed_margin:g}, clearing_margin={self.clearing_margin:g})"
+            f"speed_margin={self.speed_margin:g}, clearing_margin={self.clearing_margin:g}, "
+            f"way_epsilon={self.way_epsilon:g})"
         )
 
     # ------------------------------------------------------------------------------------------
@@ -554,7 +585,9 @@ class ObstacleAvoider(AnalyticPolicy):
         3 cm closer to c than A, and most activations outlast it), and the saturated speed or
         turn rate, the certificate's fallback or a disturbance without a speed margin slow the
         robot. Its role is to end the hold of :meth:`holds` in bounded time; an activation that
-        outlasts it ends as the paper's does, in X1 after :math:`\tau_D`.
+        outlasts it ends as the paper's does, in X1 after :math:`\tau_D`. On the legs after B of a
+        planned way the law also drives while the heading is within ``way_epsilon`` of the leg's
+        end, so the distance falls during the turn too, and the same estimate covers each leg.
 
         A certified activation point lies outside the safety disk, :math:`|A - c| \ge ρ`; under a
         declared bound the avoider sees ρ grown by :math:`g` (within a quarter of the narrowest gap
@@ -847,11 +880,12 @@ class ObstacleAvoider(AnalyticPolicy):
         """
         c_x, c_y, _, _, _, _, active = latch[:, :_LATCH].T
         pose = (states[:, 0], states[:, 1], states[:, 2])
-        a_x, a_y, b_x, b_y = _leg(latch, pose[0], pose[1])
+        a_x, a_y, b_x, b_y, leg = _leg_index(latch, pose[0], pose[1])
         # obstacle_avoider_law, with the law past B evaluated only for the robots past B.
         k2, epsilon, speed_margin = self.k2, self.epsilon, self.speed_margin
+        tolerance = np.where(leg > 0, self.way_epsilon, epsilon)
         v, omega, en_route = _toward_target(
-            pose, (c_x, c_y), (a_x, a_y), (b_x, b_y), k2, epsilon, speed_margin
+            pose, (c_x, c_y), (a_x, a_y), (b_x, b_y), k2, tolerance, speed_margin
         )
         past = np.flatnonzero(~en_route)
         if len(past):
@@ -895,7 +929,7 @@ class ObstacleAvoider(AnalyticPolicy):
         if not active:
             return 0.0, 0.0
         x, y = float(state[0]), float(state[1])
-        a_x, a_y, b_x, b_y = (float(v[0]) for v in _leg(self._latch, np.array([x]), np.array([y])))
+        a_x, a_y, b_x, b_y, leg = (float(v[0]) for v in _leg_index(self._latch, np.array([x]), np.array([y])))
         exit_center, margin = (c_x, c_y), math.inf
         for e_x, e_y, _, big_r in scenario.rows:
             value = math.hypot(x - e_x, y - e_y) - big_r
@@ -911,6 +945,7 @@ class ObstacleAvoider(AnalyticPolicy):
             exit_center=exit_center,
             in_release_set=margin >= 0.0,
             speed_margin=self.speed_margin,
+            leg_epsilon=self.way_epsilon if leg > 0 else self.epsilon,
         )
 
     def _act_observed(self, observed: ObservedState, episode_start: np.ndarray | None) -> tuple[Any, Any]:
@@ -958,18 +993,27 @@ def _widest_way(
     exists exactly for :math:`t` below some :math:`t^*` (for the planner's polygons too, which
     ``tests/agents/test_way_planner.py`` checks on random rings), and the bisection finds the way
     of about the widest bottleneck: the way whose least clearance from the safety disks (as the
-    avoider sees them) is about the largest of any way to the goal, its narrowest gap passed in
-    the middle (to within the polygons' corners, 2 % of the radii). Beyond the goal's clearance
+    avoider sees them) is about the largest of any way to the goal, its narrowest gap passed
+    about the middle (to within twice the polygons' corners, 2 % of the radii each: their own,
+    and the back-off below). Beyond the goal's clearance
     the planner lets the way into the goal pass within a disk no deeper than the goal, and a
     larger berth can open a way again (that test shows one): there the bisection still ends on a
     berth that leaves a way, not always the widest. (On the scan's seed 20 the way in needs such
     a berth: 0.223 m, where the disk nearest the goal reaches it at 0.219 m.)
+    The way returned is the one at :math:`t^*` less the depth of the polygons' corners,
+    :math:`(ρ_k + t^*)(1/\cos(π/\text{sides}) - 1)` for the largest disk (2 % of the radius),
+    where that leaves a way (else the way at :math:`t^*`): at :math:`t^*` itself the bottleneck is
+    closed to the planner's vertices, and what is left is a single straight segment through it,
+    which the way reaches by a detour. On seed 20 the way from (0.799, -0.718) at :math:`t^*` went
+    0.25 m back east, away from the goal, to the vertex whose segment threads the pocket's gap,
+    and under a constant bias the robots went to and fro between its first two legs; backed off,
+    the way bends through the gap from where the robot is (``tests/wrappers/test_liveness.py``).
     A heuristic, not a guarantee of passage: the certificate passes a gap in several steps only
     where a step can end across it, at its reach from both disks (:math:`r(v) + M(φ)` of
     :mod:`wrappers.certificate`, which slower steps and headings along a normal lower), and a
     single long step may cross a narrower gap whole; the way of the widest bottleneck is the one
     where those ends have the most room. Elsewhere it keeps only the berth :math:`t^*` from
-    every obstacle, less than the way radii ask. Thirteen plans of a few milliseconds, only for
+    every obstacle, less than the way radii ask. Up to fourteen plans of a few ms, only for
     activations where no wider berth leaves a way.
 
     :param start: the activation point A.
@@ -991,6 +1035,13 @@ def _widest_way(
             high = share
         else:
             low, best = share, points
+    # Back off by the polygons' corners: at t* the bottleneck is closed to the planner's
+    # vertices, and only a straight segment through it is left (the docstring).
+    corner = corner_depth(float(np.max(np.where(real, rho, 0.0))) + low * most)
+    if low * most > corner:
+        inner = plan_way(start, goal, centers, np.where(real, rho + low * most - corner, 0.0))
+        if inner is not None:
+            return inner
     return best
 
 
@@ -1015,7 +1066,14 @@ def _way_points(latch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _leg(latch: np.ndarray, x: np.ndarray, y: np.ndarray) -> tuple[Any, Any, Any, Any]:
-    """``(a_x, a_y, b_x, b_y)``: the leg of the latched way that robots at ``(x, y)`` are on.
+    """``(a_x, a_y, b_x, b_y)``: the leg of the latched way that robots at ``(x, y)`` are on
+    (:func:`_leg_index`)."""
+    return _leg_index(latch, x, y)[:4]
+
+
+def _leg_index(latch: np.ndarray, x: np.ndarray, y: np.ndarray) -> tuple[Any, Any, Any, Any, np.ndarray]:
+    """``(a_x, a_y, b_x, b_y, leg)``: the leg of the latched way that robots at ``(x, y)`` are on,
+    and its number (0: the chord A→B; 1, 2, ...: the legs after B of a planned way).
 
     Without a planned way (a row of 7, or no waypoint after B), the chord A→B. On a planned way,
     the leg nearest to the robot (the later one of two as near: at the waypoint between them,
@@ -1026,7 +1084,7 @@ def _leg(latch: np.ndarray, x: np.ndarray, y: np.ndarray) -> tuple[Any, Any, Any
     """
     a_x, a_y, b_x, b_y = latch[:, 2], latch[:, 3], latch[:, 4], latch[:, 5]
     if latch.shape[1] <= _LATCH or not np.any(latch[:, _LATCH] > 0.0):
-        return a_x, a_y, b_x, b_y
+        return a_x, a_y, b_x, b_y, np.zeros(len(latch), dtype=np.int64)
     points, count = _way_points(latch)
     start, end = points[:, :-1], points[:, 1:]  # leg j: points j -> j + 1
     legs = np.arange(_WAYPOINTS)
@@ -1040,4 +1098,4 @@ def _leg(latch: np.ndarray, x: np.ndarray, y: np.ndarray) -> tuple[Any, Any, Any
     s_x, s_y, e_x, e_y = start[rows, leg, 0], start[rows, leg, 1], end[rows, leg, 0], end[rows, leg, 1]
     crossed = (e_x - x) * (e_x - s_x) + (e_y - y) * (e_y - s_y) <= 0.0
     leg = np.where(crossed & (leg < last), leg + 1, leg)
-    return start[rows, leg, 0], start[rows, leg, 1], end[rows, leg, 0], end[rows, leg, 1]
+    return start[rows, leg, 0], start[rows, leg, 1], end[rows, leg, 0], end[rows, leg, 1], leg

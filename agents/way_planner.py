@@ -41,7 +41,7 @@ import math
 
 import numpy as np
 
-__all__ = ["MOST_DISKS", "SIDES", "plan_way"]
+__all__ = ["MOST_DISKS", "SIDES", "corner_depth", "plan_way"]
 
 SIDES = 16
 """Vertices of the polygon that replaces each disk."""
@@ -50,6 +50,12 @@ MOST_DISKS = 16
 
 _SLACK = 1e-9
 """[m] Rounding allowed in the tests of a segment against a disk."""
+
+
+def corner_depth(radius: float, sides: int = SIDES) -> float:
+    """How far the polygon that replaces a disk of ``radius`` stands out beyond it at its corners
+    [m]: :math:`s (1/\\cos(\\pi/\\text{sides}) - 1)`, 2 % of the radius with 16 sides."""
+    return radius * (1.0 / math.cos(math.pi / sides) - 1.0)
 
 
 def _segment_distances(p: np.ndarray, q: np.ndarray, centers: np.ndarray) -> np.ndarray:

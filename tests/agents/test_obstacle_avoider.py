@@ -793,6 +793,78 @@ def test_the_law_follows_the_way_leg_by_leg():
     assert avoider.hold_time(latch, 0.25)[0] == pytest.approx(expected, rel=1e-12)
 
 
+def _turned_from_the_leg(latch, p, degrees):
+    """A pose at ``p`` heading ``degrees`` off the direction to its leg's end."""
+    from agents.obstacle_avoider import _leg
+
+    _, _, b_x, b_y = (float(v[0]) for v in _leg(latch, np.array([p[0]]), np.array([p[1]])))
+    return (float(p[0]), float(p[1]), math.atan2(b_y - p[1], b_x - p[0]) - math.radians(degrees))
+
+
+@pytest.mark.parametrize(("degrees", "within"), [(20.0, True), (-40.0, True), (50.0, False)])
+def test_on_the_legs_after_b_the_law_drives_through_the_turn_and_on_the_chord_it_stands(degrees, within):
+    # At a waypoint the way turns by 22.5 degrees or more: on the legs after B the law drives
+    # while within way_epsilon (pi/4) of the leg's end, on the chord A -> B within the paper's
+    # epsilon only (ObstacleAvoider, turning through a waypoint). Single and batch alike.
+    from agents.obstacle_avoider import _one_layout
+
+    avoider = ObstacleAvoider(clearing_margin=0.265, speed_margin=0.5)
+    paper = ObstacleAvoider(clearing_margin=0.265, speed_margin=0.5, way_epsilon=avoider.epsilon)
+    state = (0.05, 1.75, -math.pi / 2)
+    row, way = _way_of(avoider, state)
+    paper.reset(state, WALL)
+    latch = row[None]
+    points = np.concatenate([np.array(state[:2])[None], way])
+    assert len(points) >= 4  # the chord and at least two legs after B
+    layouts = _one_layout(WALL)
+    for k in range(len(points) - 1):
+        pose = _turned_from_the_leg(latch, 0.5 * (points[k] + points[k + 1]), degrees)
+        drives = within and k > 0
+        for law, expected in ((avoider, drives), (paper, False)):  # the mutant stands on every leg
+            v, omega = law.act(pose, WALL)
+            v_batch, omega_batch = law.act_batch(np.array([pose]), latch, layouts)
+            assert (v > 0.0) is expected and bool(v_batch[0] > 0.0) is expected
+            assert (v_batch[0], omega_batch[0]) == pytest.approx((v, omega), rel=1e-12)
+        if drives:  # the paper's speed law with the margin, and its feed-forward
+            v, omega = avoider.act(pose, WALL)
+            assert v == pytest.approx(math.dist(pose[:2], row[:2]) + 0.5, rel=1e-12)
+            alpha = math.radians(degrees)
+            to_b = math.dist(pose[:2], points[k + 1])
+            assert omega == pytest.approx(avoider.k2 * alpha + math.sin(alpha) * v / to_b, rel=1e-9)
+
+
+def test_past_the_ways_end_the_push_out_of_a_release_disk_keeps_the_papers_tolerance():
+    # Past the last waypoint's line, inside a release disk: straight out of it, driving only
+    # within the paper's epsilon of the way out, single and batch alike (a scalar law that took
+    # way_epsilon there too drove at 20 degrees off it, where the batch stood).
+    from agents.obstacle_avoider import _LATCH, _WAYPOINTS, _leg_index, _one_layout
+
+    avoider = ObstacleAvoider(clearing_margin=0.265, speed_margin=0.5)
+    c_x, c_y, _, big_r = WALL.rows[0]
+    p = np.array([c_x + big_r - 1e-3, c_y])  # just inside the first release disk, its way out +x
+    b, last = p + np.array([-1.0, 0.5]), p + np.array([-0.2, 0.0])  # the last leg ends 0.2 m behind p
+    row = np.zeros(_LATCH + 1 + 2 * (_WAYPOINTS - 1))
+    row[:_LATCH] = (c_x, c_y, *(b - np.array([1.0, 0.0])), *b, 1.0)
+    row[_LATCH], row[_LATCH + 1 : _LATCH + 3] = 1.0, last
+    latch = row[None]
+    avoider._latch = latch
+    *_, leg = _leg_index(latch, p[:1], p[1:])
+    assert leg[0] == 1 and (last - p) @ (last - b) <= 0.0  # on the last leg, past its end
+    layouts = _one_layout(WALL)
+    for degrees, drives in ((0.0, True), (20.0, False)):
+        pose = (float(p[0]), float(p[1]), -math.radians(degrees))
+        v, omega = avoider.act(pose, WALL)
+        v_batch, omega_batch = avoider.act_batch(np.array([pose]), latch, layouts)
+        assert (v > 0.0) is drives and bool(v_batch[0] > 0.0) is drives
+        assert (v_batch[0], omega_batch[0]) == pytest.approx((v, omega), rel=1e-12)
+
+
+@pytest.mark.parametrize("value", [0.01, 0.5, -0.25, math.nan, "0.25"])
+def test_a_way_epsilon_outside_epsilon_to_a_half_is_refused_by_name(value):
+    with pytest.raises(ValueError, match=r"`way_epsilon`.*actually: " + re.escape(repr(value))):
+        ObstacleAvoider(way_epsilon=value)
+
+
 def test_on_the_way_round_the_hold_lasts_while_any_obstacle_walls_the_way_on():
     avoider = ObstacleAvoider(clearing_margin=0.265)
     state = (0.05, 1.75, -math.pi / 2)
@@ -827,7 +899,7 @@ def _least_distances(points, centers):
 
 
 # The share of a radius that the planner's 16-gons stand out beyond their disks at the corners.
-CORNERS = 1.0 / math.cos(math.pi / 16) - 1.0
+CORNERS = 1.0 / math.cos(math.pi / 16) - 1.0  # (agents.way_planner.corner_depth(1.0), by hand)
 
 
 @pytest.mark.parametrize("turn", [0.0, 5.0, 12.5])
@@ -843,11 +915,12 @@ def test_the_widest_way_passes_the_widest_gap_in_its_middle(turn):
     way = _widest_way(np.array(start), ring.goal, centers, rho, np.full(4, 0.9))
     least = _least_distances([start, *way, ring.goal], centers)
     # The widest gap's half width: 1 m from the goal, 105° apart, its centres 2 sin(52.5°) apart;
-    # the polygons' corners may close it up to their 2 % beyond the disks.
+    # the way is the one of that berth less the polygons' corners (2 % beyond the disks), whose
+    # own corners may close it by as much again.
     half = math.sin(math.radians(52.5))
-    assert half * (1.0 - CORNERS) <= least[0] <= half + 1e-9
-    assert abs(least[0] - least[3]) < 1e-3  # through its middle
-    assert np.all(least >= half * (1.0 - CORNERS))  # and no nearer any other
+    assert half * (1.0 - 2.0 * CORNERS) <= least[0] <= half * (1.0 - CORNERS) + 1e-9
+    assert abs(least[0] - least[3]) <= 4.0 * half * CORNERS  # about its middle: both sides within
+    assert np.all(least >= half * (1.0 - 2.0 * CORNERS))  # and no nearer any other
     # The shortest way about the safety disks themselves goes straight through the gap in front
     # (90° apart: sin 45° = 0.707 m from its centres).
     shortest = plan_way(start, ring.goal, centers, rho)
@@ -879,7 +952,7 @@ def test_where_no_berth_of_the_shares_leaves_a_way_the_avoider_takes_the_widest(
     assert len(way) >= 2
     least = _least_distances([state[:2], *way, ring.goal], ring.centers)
     half = math.sin(math.radians(52.5))
-    assert half * (1.0 - CORNERS) <= least[0] <= half + 1e-9 and abs(least[0] - least[3]) < 1e-3
+    assert half * (1.0 - 2.0 * CORNERS) <= min(least[0], least[3]) and least[0] <= half + 1e-9
     # The mutant: without the widest way, no way at all (B about the latched obstacle stands).
     monkeypatch.setattr(module, "_widest_way", lambda *args: None)
     row, way = _way_of(avoider, state, ring)

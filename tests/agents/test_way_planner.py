@@ -9,7 +9,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from agents.way_planner import SIDES, plan_way
+from agents.way_planner import SIDES, corner_depth, plan_way
 
 
 def segment_distance(p, q, c):
@@ -53,6 +53,18 @@ def test_round_one_disk_the_way_is_within_the_polygons_factor_of_the_shortest(ra
     arc = radius * (math.pi - 2.0 * math.acos(radius / d))
     shortest = 2.0 * tangent + arc
     assert shortest - 1e-9 <= length <= shortest / math.cos(math.pi / SIDES)
+
+
+@pytest.mark.parametrize("radius", [0.3, 1.0])
+def test_the_waypoints_round_a_disk_stand_out_by_the_corner_depth(radius):
+    # Every waypoint round a single disk is a corner of its 16-gon: the disk's radius plus the
+    # corner depth from its centre (1/cos(pi/16) - 1 = 1.96 % of the radius).
+    assert corner_depth(1.0) == pytest.approx(0.019591158208318, rel=1e-12)
+    way = plan_way((-3.0, 0.1), (3.0, 0.0), np.array([[0.0, 0.0]]), np.array([radius]))
+    assert len(way) >= 1
+    distances = np.hypot(way[:, 0], way[:, 1])
+    np.testing.assert_allclose(distances, radius + corner_depth(radius), rtol=1e-12)
+    assert corner_depth(radius, sides=4) == pytest.approx(radius * (math.sqrt(2.0) - 1.0), rel=1e-12)
 
 
 def test_a_closed_gap_is_gone_round_and_an_open_one_is_passed():

@@ -357,9 +357,12 @@ def _coarse_search_only(monkeypatch):
 def test_without_the_latched_wall_the_biased_runs_end_beyond_the_controller_alone(monkeypatch):
     # The mutant the test above must catch: each of its starts then ends beyond alone's 0.5 m.
     # The shield's fine search grid rescues these runs too (where no coarse action is certified
-    # it finds a slow step that is), so the mutant takes out both.
+    # it finds a slow step that is), and so does driving through the waypoints of the way round
+    # (ObstacleAvoider, turning through a waypoint): each of the three alone brings all three
+    # runs within alone's 0.5 m, so the mutant takes out all three.
     _without_the_latched_wall(monkeypatch)
     _coarse_search_only(monkeypatch)
+    _the_papers_tolerance_on_the_way(monkeypatch)
     for layout, index in SELF_WALLED:
         alone, supervised = by_a_self_walled_way(layout, index, False), by_a_self_walled_way(layout, index)
         with pytest.raises(AssertionError):
@@ -455,3 +458,84 @@ def test_without_the_widest_way_the_runs_into_the_ringed_goal_stay_short(monkeyp
 
     monkeypatch.setattr(agents.obstacle_avoider, "_widest_way", lambda *args: None)
     assert not any(into_the_ringed_goal(index).success for index in RINGED_STARTS)
+
+
+RINGED_BIASED = (27, 222, 259)
+"""Starts of :data:`RINGED` that ended 1.7 to 2.4 m from the goal under a bias of 0.5 at dt = 0.2
+(alone: 0.50) before the widest way was backed off by the polygons' corners and the law drove
+through its waypoints (``agents.obstacle_avoider._widest_way``; ``ObstacleAvoider``, turning
+through a waypoint); each of the two alone left all three beyond alone's 0.50 m."""
+
+
+def into_the_ringed_goal_under_a_bias(index, supervised=True):
+    """Start ``index`` of :data:`RINGED` under a bias of 0.5 at dt = 0.2, supervised or alone."""
+    return clutter_episode(RINGED, index, dt=0.2, disturbance=_bias(), max_steps=600, supervised=supervised)
+
+
+@pytest.mark.parametrize("index", RINGED_BIASED)
+def test_into_a_ringed_goal_under_a_bias_the_supervised_runs_end_where_the_controller_alone_ends(index):
+    alone, supervised = (
+        into_the_ringed_goal_under_a_bias(index, False),
+        into_the_ringed_goal_under_a_bias(index),
+    )
+    check_ends_where_alone_ends(alone, supervised)
+
+
+def _widest_way_at_its_top(monkeypatch):
+    """The mutant: the widest way at the top of its bisection, not backed off by the corners."""
+    import agents.obstacle_avoider
+
+    monkeypatch.setattr(agents.obstacle_avoider, "corner_depth", lambda radius: 0.0)
+
+
+def _the_papers_tolerance_on_the_way(monkeypatch):
+    """The mutant: the default avoider turns in place at every waypoint (way_epsilon = epsilon)."""
+    import functools
+
+    import wrappers.shield
+    from agents import ObstacleAvoider
+
+    paper = functools.partial(ObstacleAvoider, way_epsilon=ObstacleAvoider().epsilon)
+    monkeypatch.setattr(wrappers.shield, "ObstacleAvoider", paper)
+
+
+def test_the_backed_off_widest_way_into_the_ringed_goal_heads_through_the_gap(monkeypatch):
+    # In the mouth of the pocket's 0.61 m gap (where the biased runs went to and fro before): the
+    # way at the top of the bisection starts 0.25 m back east, away from the goal, to the vertex
+    # whose straight segment threads the gap; backed off, its first waypoint is in the gap.
+    from multigoal_env import MultigoalUnicycleEnv
+    from wrappers import SupervisorWrapper
+
+    scenario = clutter_band(layouts=1, seed=RINGED)[0][0]
+    state = np.array([0.799, -0.718, 2.379])
+    rows = np.array(scenario.rows)
+    a, b = rows[np.argsort(np.hypot(rows[:, 0] - state[0], rows[:, 1] - state[1]))[:2]]
+    gap = math.dist(a[:2], b[:2]) - a[2] - b[2]
+    assert 0.60 < gap < 0.62  # the pocket's gap, between the two obstacles nearest the robot
+    middle = a[:2] + (a[2] + 0.5 * gap) * (b[:2] - a[:2]) / math.dist(a[:2], b[:2])
+
+    def first_leg():
+        env = SupervisorWrapper(MultigoalUnicycleEnv(scenario=scenario, dt=0.2, disturbance=_bias()))
+        view = env.core.plant.safe_scenario
+        env.safe_controller.reset(state, view, trigger_state=state)
+        return env.safe_controller.target, np.asarray(view.goal) - state[:2]
+
+    target, to_goal = first_leg()
+    assert (target - state[:2]) @ to_goal > 0.0 and math.dist(target, middle) < 0.1
+    _widest_way_at_its_top(monkeypatch)
+    target, to_goal = first_leg()
+    assert (target - state[:2]) @ to_goal < 0.0 and math.dist(target, middle) > 0.3
+
+
+@pytest.mark.parametrize("mutant", [_widest_way_at_its_top, _the_papers_tolerance_on_the_way])
+def test_without_either_the_biased_runs_into_the_ringed_goal_end_beyond_the_controller_alone(
+    monkeypatch, mutant
+):
+    mutant(monkeypatch)
+    for index in RINGED_BIASED:
+        alone, supervised = (
+            into_the_ringed_goal_under_a_bias(index, False),
+            into_the_ringed_goal_under_a_bias(index),
+        )
+        with pytest.raises(AssertionError):
+            check_ends_where_alone_ends(alone, supervised)
